@@ -1,0 +1,188 @@
+"""Shared base of all bearing systems: kinematics, ports, state, parameters, energy.
+
+A :class:`BearingBank` is one ``LeafSystem`` holding every bearing of one kind under the
+base body, vectorised over bearings.  It reads the plant state, computes each bearing's
+plan deformation d (m) and rate ḋ (m/s) at its plan position (exact rigid-body kinematics
+of the base: d = [x, y] + (R(θ) − I)·r), asks the subclass for the force on the base and
+the rate of its internal state, and applies the forces at the bearing points (so an
+eccentric layout produces torsion: M_z = Σ r'×f with r' = R(θ)·r).
+
+Ports: input ``plant_state``; outputs ``generalized_force`` (to the plant),
+``deformation`` and ``force`` ([d_x, d_y] / [f_x, f_y] per bearing, m and N, force ON the
+base), ``stored_energy`` (J).  Continuous state: the subclass's internal states followed by
+the dissipated energy (J).  Numeric parameter: a (n_bearings × n_params) table, named by
+``param_names``, so identification changes it in the context without rebuilding.
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (BasicVector, LeafSystem,
+                                       UnrestrictedUpdateEvent, ValueProducer)
+
+
+@dc.dataclass
+class BaseKinematics:
+    """Where the base body's DOFs sit in the plant state vector [q; v]."""
+
+    nq: int
+    nv: int
+    q_index: dict  # dof name (x, y, z, rx, ry, rz) -> index in q
+    v_index: dict  # dof name -> index in v
+
+    def __post_init__(self):
+        # flat indices into the plant state [q; v] (−1: the base lacks that DOF)
+        self.qx, self.qy, self.qth = (self.q_index.get(d, -1) for d in ("x", "y", "rz"))
+        self.vx, self.vy, self.vth = (self.nq + self.v_index[d] if d in self.v_index else -1
+                                      for d in ("x", "y", "rz"))
+
+    def plan_state(self, state: np.ndarray):
+        """(x, y, θ) in m, m, rad and their rates; 0 for DOFs the base lacks."""
+        q = [state[self.q_index[k]] if k in self.q_index else 0.0 for k in ("x", "y", "rz")]
+        v = [state[self.nq + self.v_index[k]] if k in self.v_index else 0.0 for k in ("x", "y", "rz")]
+        return np.array(q), np.array(v)
+
+
+class BearingBank(LeafSystem):
+    """Base class: bearings of one kind at plan points r (m, relative to the base CM)."""
+
+    param_names: tuple = ()
+    n_states_per_bearing: int = 0
+
+    def __init__(self, kinematics: BaseKinematics, positions_m: np.ndarray, params: np.ndarray,
+                 names=None, project_every_step: bool = False):
+        super().__init__()
+        self.kin = kinematics
+        self.r = np.asarray(positions_m, float).reshape(-1, 2)
+        self.nb = len(self.r)
+        self.names = list(names) if names is not None else [f"b{i}" for i in range(self.nb)]
+        params = np.asarray(params, float).reshape(self.nb, len(self.param_names))
+        self._nz = self.nb * self.n_states_per_bearing
+        self._d = np.zeros((self.nb, 2))
+        self._ddot = np.zeros((self.nb, 2))
+        self._state_port = self.DeclareVectorInputPort("plant_state", kinematics.nq + kinematics.nv)
+        self._param_index = self.DeclareNumericParameter(BasicVector(params.ravel()))
+        self.DeclareContinuousState(self._nz + 1)
+        self._cache = self.DeclareCacheEntry(
+            "bearing_evaluation",
+            ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc_cache),
+            {self.all_sources_ticket()})
+        t = {self._cache.ticket()}
+        self.DeclareVectorOutputPort("generalized_force", kinematics.nv, self._out_tau, t)
+        self.DeclareVectorOutputPort("deformation", 2 * self.nb, self._out_d, t)
+        self.DeclareVectorOutputPort("force", 2 * self.nb, self._out_f, t)
+        self.DeclareVectorOutputPort("stored_energy", 1, self._out_stored, t)
+        if project_every_step:
+            self.DeclarePerStepEvent(UnrestrictedUpdateEvent(self._project_event))
+
+    # ---- subclass interface ------------------------------------------------------------
+    def _evaluate(self, d, ddot, z, P):
+        """Return (f (nb,2) force on the base N, zdot (nb, ns), power W, stored J)."""
+        raise NotImplementedError
+
+    def _push_state(self, d0, P):
+        """Internal state after a monotonic quasi-static push to deformation d0 (nb,2)."""
+        return np.zeros((self.nb, self.n_states_per_bearing))
+
+    def _project(self, d, ddot, z, P):
+        """State put back on its admissible set (or None if nothing to do)."""
+        return None
+
+    # ---- helpers -----------------------------------------------------------------------
+    def params(self, context) -> np.ndarray:
+        """The (nb × n_params) parameter table in this context."""
+        v = context.get_numeric_parameter(self._param_index).get_value()
+        return np.asarray(v).reshape(self.nb, len(self.param_names))
+
+    def set_params(self, context, table: np.ndarray):
+        context.get_mutable_numeric_parameter(self._param_index).SetFromVector(
+            np.asarray(table, float).ravel())
+
+    def _z(self, context):
+        x = context.get_continuous_state_vector().CopyToVector()
+        return x[: self._nz].reshape(self.nb, self.n_states_per_bearing), x
+
+    def kinematics(self, state):
+        """Plan deformation d (nb,2) m, rate ḋ (nb,2) m/s, rotated arms r' (nb,2) m."""
+        k = self.kin
+        x = state[k.qx] if k.qx >= 0 else 0.0
+        y = state[k.qy] if k.qy >= 0 else 0.0
+        xd = state[k.vx] if k.vx >= 0 else 0.0
+        yd = state[k.vy] if k.vy >= 0 else 0.0
+        rr = self.r
+        d = self._d
+        ddot = self._ddot
+        if k.qth >= 0:
+            th, thd = state[k.qth], state[k.vth]
+            c, s = np.cos(th), np.sin(th)
+            rr = self.r @ np.array([[c, s], [-s, c]])
+            d[:] = rr - self.r
+            ddot[:, 0] = -thd * rr[:, 1]
+            ddot[:, 1] = thd * rr[:, 0]
+        else:
+            d[:] = 0.0
+            ddot[:] = 0.0
+        d[:, 0] += x
+        d[:, 1] += y
+        ddot[:, 0] += xd
+        ddot[:, 1] += yd
+        return d.copy(), ddot.copy(), rr
+
+    def generalized_force(self, f, rr):
+        tau = np.zeros(self.kin.nv)
+        k = self.kin
+        fx, fy = f[:, 0], f[:, 1]
+        if k.vx >= 0:
+            tau[k.vx - k.nq] = fx.sum()
+        if k.vy >= 0:
+            tau[k.vy - k.nq] = fy.sum()
+        if k.vth >= 0:
+            tau[k.vth - k.nq] = (rr[:, 0] * fy - rr[:, 1] * fx).sum()
+        return tau
+
+    def _calc_cache(self, context, value):
+        state = self._state_port.Eval(context)
+        d, ddot, rr = self.kinematics(state)
+        z, _ = self._z(context)
+        f, zdot, power, stored = self._evaluate(d, ddot, z, self.params(context))
+        value.set_value((d, f, self.generalized_force(f, rr), np.ravel(zdot), float(power), float(stored)))
+
+    def _out_tau(self, context, out):
+        out.SetFromVector(self._cache.Eval(context)[2])
+
+    def _out_d(self, context, out):
+        out.SetFromVector(self._cache.Eval(context)[0].ravel())
+
+    def _out_f(self, context, out):
+        out.SetFromVector(self._cache.Eval(context)[1].ravel())
+
+    def _out_stored(self, context, out):
+        out.SetFromVector([self._cache.Eval(context)[5]])
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        _, _, _, zdot, power, _ = self._cache.Eval(context)
+        derivatives.get_mutable_vector().SetFromVector(np.append(zdot, power))
+
+    def _project_event(self, context, event, state):
+        d, ddot, _ = self.kinematics(self._state_port.Eval(context))
+        z, x = self._z(context)
+        z2 = self._project(d, ddot, z, self.params(context))
+        if z2 is not None:
+            x = x.copy()
+            x[: self._nz] = np.ravel(z2)
+            state.get_mutable_continuous_state().SetFromVector(x)
+
+    # ---- initial conditions ------------------------------------------------------------
+    def set_push_state(self, context, plant_state):
+        """Internal states consistent with a monotonic push to the given plant state."""
+        d, _, _ = self.kinematics(plant_state)
+        z = self._push_state(d, self.params(context))
+        x = np.zeros(self._nz + 1)
+        x[: self._nz] = np.ravel(z)
+        context.SetContinuousState(x)
+
+    def dissipated_energy(self, state_vector) -> float:
+        """Dissipated energy (J) from this system's continuous state vector."""
+        return float(state_vector[self._nz])

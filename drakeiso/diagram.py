@@ -1,0 +1,147 @@
+"""``MakeIsolatedBuildingDiagram``: the building model as one Drake diagram.
+
+    ground_acceleration (3, m/s²) ──► MatrixGain G (−m·a_g per body) ─┐
+    plant_state ──► CondensedStiffness (λk, λc) ─────────────────────┤
+    plant_state ──► bearing banks (one LeafSystem per bearing kind) ──┼─► Adder ─► plant
+    plant_state, v̇, a_g ──► SensorSystem ──► sensor_accelerations      │
+    plant_state, a_g ──► EnergyMeter (∫ input power) ─────────────────┘
+
+Exported ports: input ``ground_acceleration``; outputs ``sensor_accelerations``,
+``plant_state``, ``generalized_acceleration``, and ``<kind>_force``/``<kind>_deformation``
+for each bearing kind present (kinds: hysteretic, bouc_wen, friction, viscous, fps).
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import Adder, MatrixGain
+
+from drakeiso.bearings import (BoucWenBearings, FrictionBearings, HystereticBearings,
+                               ViscousBearings, bouc_wen_params, friction_params, hysteretic_params)
+from drakeiso.io.model_file import BuildingModel
+from drakeiso.sensors import SensorSystem
+from drakeiso.superstructure import CondensedStiffness, PlantLayout, add_building_to_plant
+
+
+class EnergyMeter(LeafSystem):
+    """Accumulates the input energy of the ground motion, E_in = ∫ (G·a_g)·v dt (J)."""
+
+    def __init__(self, G: np.ndarray, nq: int):
+        super().__init__()
+        self.G, self.nq = G, nq
+        self._ag = self.DeclareVectorInputPort("ground_acceleration", 3)
+        self._x = self.DeclareVectorInputPort("plant_state", nq + G.shape[0])
+        self.DeclareContinuousState(1)
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        v = self._x.Eval(context)[self.nq:]
+        derivatives.get_mutable_vector().SetAtIndex(0, float((self.G @ self._ag.Eval(context)) @ v))
+
+
+@dc.dataclass
+class IsolatedBuilding:
+    """The built diagram and handles to its parts."""
+
+    diagram: object
+    model: BuildingModel
+    layout: PlantLayout
+    plant: MultibodyPlant
+    banks: dict  # kind -> BearingBank
+    stiffness: CondensedStiffness | None
+    sensors: SensorSystem
+    energy_meter: EnergyMeter
+
+    def subcontext(self, root_context, system):
+        return system.GetMyMutableContextFromRoot(root_context)
+
+
+def _bank_specs(model: BuildingModel):
+    """Group the model's bearings by kind: kind -> (class, bearing indices, param rows)."""
+    groups = {}
+
+    def add(kind, cls, i, row):
+        groups.setdefault(kind, (cls, [], []))
+        groups[kind][1].append(i)
+        groups[kind][2].append(row)
+
+    for i, b in enumerate(model.bearings):
+        if b.hysteresis is not None:
+            if b.hysteresis.model == "bouc_wen":
+                add("bouc_wen", BoucWenBearings, i, bouc_wen_params(b.hysteresis))
+            else:
+                add("hysteretic", HystereticBearings, i, hysteretic_params(b.hysteresis))
+        if b.friction is not None:
+            add("friction", FrictionBearings, i, friction_params(b.friction))
+        if b.viscous_N_s_per_m:
+            add("viscous", ViscousBearings, i, [b.viscous_N_s_per_m])
+        if b.fps is not None:
+            raise NotImplementedError("FPS bearings are built by drakeiso.bearings.fps")
+    return groups
+
+
+def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = None,
+                                lambda_c: float | None = None) -> IsolatedBuilding:
+    """Build the diagram of ``model`` (λk, λc default to the model file's)."""
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(MultibodyPlant(0.0))
+    plant.set_name("plant")
+    plant.mutable_gravity_field().set_gravity_vector([0, 0, -model.gravity_m_s2])
+    layout = add_building_to_plant(plant, model)
+    nq, nv = layout.nq, layout.nv
+    state = plant.get_state_output_port()
+
+    forces = []
+    G = layout.ground_force_matrix()
+    ground = builder.AddSystem(MatrixGain(G))
+    ground.set_name("ground_inertia_force")
+    forces.append(ground.get_output_port())
+
+    stiffness = None
+    if not model.rigid and np.any(model.K):
+        stiffness = builder.AddSystem(CondensedStiffness(
+            layout, model.K, model.lambda_k if lambda_k is None else lambda_k,
+            model.lambda_c if lambda_c is None else lambda_c, model.damping_convention))
+        stiffness.set_name("condensed_stiffness")
+        builder.Connect(state, stiffness.get_input_port())
+        forces.append(stiffness.GetOutputPort("generalized_force"))
+
+    base_com = layout.body_com_m[0][:2]
+    banks = {}
+    for kind, (cls, idx, rows) in _bank_specs(model).items():
+        pos = np.array([model.bearings[i].position_m for i in idx]) - base_com
+        bank = builder.AddSystem(cls(layout.base, pos, np.array(rows), [model.bearings[i].name for i in idx]))
+        bank.set_name(kind)
+        builder.Connect(state, bank.get_input_port())
+        forces.append(bank.GetOutputPort("generalized_force"))
+        builder.ExportOutput(bank.GetOutputPort("force"), f"{kind}_force")
+        builder.ExportOutput(bank.GetOutputPort("deformation"), f"{kind}_deformation")
+        banks[kind] = bank
+
+    adder = builder.AddSystem(Adder(len(forces), nv))
+    adder.set_name("generalized_force_sum")
+    for i, port in enumerate(forces):
+        builder.Connect(port, adder.get_input_port(i))
+    builder.Connect(adder.get_output_port(), plant.get_applied_generalized_force_input_port())
+
+    sensors = builder.AddSystem(SensorSystem(layout, model))
+    sensors.set_name("sensors")
+    builder.Connect(state, sensors.GetInputPort("plant_state"))
+    builder.Connect(plant.get_generalized_acceleration_output_port(),
+                    sensors.GetInputPort("generalized_acceleration"))
+    meter = builder.AddSystem(EnergyMeter(G, nq))
+    meter.set_name("energy_meter")
+    builder.Connect(state, meter.GetInputPort("plant_state"))
+
+    # one exported input feeds the three consumers of the ground acceleration
+    builder.ExportInput(ground.get_input_port(), "ground_acceleration")
+    builder.ConnectToSame(ground.get_input_port(), sensors.GetInputPort("ground_acceleration"))
+    builder.ConnectToSame(ground.get_input_port(), meter.GetInputPort("ground_acceleration"))
+    builder.ExportOutput(sensors.get_output_port(), "sensor_accelerations")
+    builder.ExportOutput(state, "plant_state")
+    builder.ExportOutput(plant.get_generalized_acceleration_output_port(), "generalized_acceleration")
+    diagram = builder.Build()
+    diagram.set_name(f"isolated_building[{model.name}]")
+    return IsolatedBuilding(diagram, model, layout, plant, banks, stiffness, sensors, meter)

@@ -1,0 +1,584 @@
+"""The building model file: a YAML document (schema below) plus a stiffness CSV.
+
+Loaded with :func:`pydrake.common.yaml.yaml_load_typed`, so unknown fields are errors.
+All numbers are SI: kg, m, s, N, rad.  Every dataclass field documents its unit.
+
+A minimal file::
+
+    name: example
+    floors:
+      - {name: base, mass_kg: 4.0e5, rotational_inertia_kg_m2: 3.0e7}
+      - {name: roof, mass_kg: 3.0e5, rotational_inertia_kg_m2: 2.0e7, elevation_m: 3.2}
+    superstructure:
+      model: flexible
+      stiffness_file: stiffness.csv
+      dofs: [x, rz]
+      lambda_k: 1.0
+      lambda_c: 0.0
+    isolation:
+      lumped:
+        hysteresis: {model: THM, u_y_m: 0.014, u_B_m: 0.080, f0_Hz: 0.54, f1_Hz: 0.416, f2_Hz: 0.323}
+        friction: {model: CCFM, u_d0_m: 0.0032}
+    sensors:
+      - {name: A1, floor: base, position_m: [10.0, 5.0], direction: [1, 0]}
+
+:func:`load_model` validates the document and returns a :class:`BuildingModel` with numpy
+arrays ready for :mod:`drakeiso.diagram`.
+"""
+
+
+import dataclasses as dc
+import math
+import os
+import typing
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+
+from drakeiso.errors import InputError
+
+PLAN_DOFS = ("x", "y", "rz")
+ALL_DOFS = ("x", "y", "z", "rx", "ry", "rz")
+
+
+# ----------------------------------------------------------------------------------------
+# Schema (what the YAML holds)
+# ----------------------------------------------------------------------------------------
+@dc.dataclass
+class FloorSpec:
+    """One rigid floor diaphragm. The first floor listed is the base slab on the isolators."""
+
+    name: str = ""
+    mass_kg: float = 0.0
+    """Translational mass, kg (Table 2 of seed 000 gives kN·s²/m = 10³ kg)."""
+    rotational_inertia_kg_m2: float = 0.0
+    """Mass moment of inertia about the vertical axis through the centre of mass, kg·m²."""
+    rocking_inertia_kg_m2: typing.List[float] = dc.field(default_factory=list)
+    """Optional [I_xx, I_yy] about horizontal axes through the centre of mass, kg·m².
+    Only used when the base gets rocking freedom (FPS).  Default: I_z/2 each (thin slab)."""
+    center_of_mass_m: typing.List[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    """Plan position [x, y] of the centre of mass in building coordinates, m."""
+    elevation_m: float = 0.0
+    """Height of the floor's centre of mass above the isolation plane, m."""
+
+
+@dc.dataclass
+class SuperstructureSpec:
+    """Condensed superstructure: u are floor centre-of-mass DOFs (Eq. 7 of seed 000).
+
+    Force on the floors: ``f = -λk·K·u - λc·λk·K·u̇`` (Eq. 7: C = λc·λk·K)."""
+
+    model: str = "flexible"
+    """``flexible`` (one body per floor, condensed stiffness) or ``rigid`` (all floors one
+    rigid body: the stage-1 model of seed 000)."""
+    stiffness_file: str = ""
+    """CSV (relative to the YAML) with the free-free condensed stiffness matrix in SI
+    (N/m, N/rad, N·m/rad), no header, ordered as ``dof_order`` says."""
+    dofs: typing.List[str] = dc.field(default_factory=lambda: ["x", "y", "rz"])
+    """Plan DOFs per floor, a subset of [x, y, rz] (Solarino: [x, rz])."""
+    dof_order: str = "dof_major"
+    """``dof_major``: [x0..xn, rz0..rzn] (Table 3); ``floor_major``: [x0, rz0, x1, rz1, ...]."""
+    lambda_k: float = 1.0
+    """Stiffness multiplier λk (dimensionless)."""
+    lambda_c: float = 0.0
+    """Stiffness-proportional damping coefficient λc, s."""
+    damping_convention: str = "table4"
+    """How λc enters C.  ``table4`` (default): C = λc·λk·(λk·K), the reading under which the
+    paper's ζ_n = λc·λk·ω_n/2 and its Table 4 hold.  ``eq7``: C = λc·λk·K as Eq. 7 is printed,
+    which gives ζ_n = λc·ω_n/2 instead (3x the Table 4 values).  See drakeiso.superstructure."""
+
+
+@dc.dataclass
+class HysteresisSpec:
+    """Rubber bearing hysteresis.
+
+    ``BHM``: slopes k0, k1, breakpoint u_y.  ``THM``: slopes k0, k1, k2, breakpoints u_y, u_B.
+    ``bouc_wen``: smooth; initial stiffness k0, post-yield ratio alpha, yield u_y, beta, gamma, n.
+    Stiffnesses either directly (k*_N_per_m) or, for the lumped device of Table 1, as
+    frequencies of the total mass M: k_i = M·(2π f_i)²."""
+
+    model: str = "THM"
+    k0_N_per_m: float = 0.0
+    k1_N_per_m: float = 0.0
+    k2_N_per_m: float = 0.0
+    f0_Hz: float = 0.0
+    f1_Hz: float = 0.0
+    f2_Hz: float = 0.0
+    u_y_m: float = 0.0
+    """First breakpoint (yield) displacement, m."""
+    u_B_m: float = 0.0
+    """Second breakpoint displacement (THM only), m."""
+    alpha: float = 0.0
+    """Bouc–Wen post-yield stiffness ratio (dimensionless)."""
+    beta: float = 0.5
+    """Bouc–Wen shape parameter (dimensionless)."""
+    gamma: float = 0.5
+    """Bouc–Wen shape parameter (dimensionless)."""
+    n: float = 2.0
+    """Bouc–Wen sharpness exponent (dimensionless)."""
+
+
+@dc.dataclass
+class FrictionSpec:
+    """Slider friction.  ``CCFM``: F_f = F0.  ``LCFM``: F_f = F0 + k_r·|u|.
+
+    Either give forces (friction_force_N, slope_N_per_m) or, for the lumped device of
+    Table 1, u_d0_m and r_d0 relative to k0 of the hysteresis: F_f = k0·(u_d0 + r_d0·|u|).
+    ``velocity``: optional μ(v) shape F_f·[1 − (1 − slow_to_fast)·exp(−|v|/v_ref)]."""
+
+    model: str = "CCFM"
+    friction_force_N: float = 0.0
+    slope_N_per_m: float = 0.0
+    u_d0_m: float = 0.0
+    r_d0: float = 0.0
+    slow_to_fast: float = 1.0
+    """Ratio μ_slow/μ_fast of velocity-dependent friction (1 = no velocity dependence)."""
+    velocity_scale_m_s: float = 0.05
+    """Velocity scale v_ref of the velocity dependence, m/s."""
+    stick_stiffness_N_per_m: float = 0.0
+    """Stiffness of the regularised stick branch, N/m.  0: 1e4·(k0 of the device) for the
+    lumped device, or 1e4·F0/0.1 m otherwise; see drakeiso.bearings.friction."""
+
+
+@dc.dataclass
+class FPSSpec:
+    """Frictional pendulum bearing (seed 001).  Used by drakeiso.bearings.fps."""
+
+    radius_m: float = 0.0
+    mu: float = 0.0
+    mu_slow: float = -1.0
+    """Friction coefficient at zero velocity (−1: same as mu)."""
+    velocity_scale_m_s: float = 0.05
+    model: str = "LDM"
+    """``LDM`` (spherical surface) or ``SDM`` (plane plus spring N/R)."""
+    placement: str = "downward"
+    normal_stiffness_N_per_m: float = 0.0
+    """Compliant normal law stiffness, N/m (0: 2e4·W_total/(R·n_bearings))."""
+
+
+@dc.dataclass
+class BearingSpec:
+    """One bearing at a plan position under the base slab."""
+
+    name: str = ""
+    position_m: typing.List[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    """Plan position [x, y] in building coordinates, m."""
+    hysteresis: typing.Optional[HysteresisSpec] = None
+    friction: typing.Optional[FrictionSpec] = None
+    viscous_N_s_per_m: float = 0.0
+    """Linear viscous damping coefficient, N·s/m."""
+    fps: typing.Optional[FPSSpec] = None
+
+
+@dc.dataclass
+class LumpedDeviceSpec:
+    """One device at the base centre of mass standing for the whole isolation system
+    (Table 1 of seed 000); stiffnesses from frequencies of the total mass."""
+
+    hysteresis: typing.Optional[HysteresisSpec] = None
+    friction: typing.Optional[FrictionSpec] = None
+    viscous_damping_ratio: float = 0.0
+    """Linear viscous damping as a ratio of critical for k0 (dimensionless)."""
+
+
+@dc.dataclass
+class IsolationSpec:
+    """Either ``lumped`` or a list of ``bearings`` (not both)."""
+
+    lumped: typing.Optional[LumpedDeviceSpec] = None
+    bearings: typing.List[BearingSpec] = dc.field(default_factory=list)
+
+
+@dc.dataclass
+class SensorSpec:
+    """A uniaxial accelerometer measuring absolute acceleration, m/s²."""
+
+    name: str = ""
+    floor: str = ""
+    position_m: typing.List[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    """Plan position [x, y] in building coordinates, m."""
+    direction: typing.List[float] = dc.field(default_factory=lambda: [1.0, 0.0])
+    """Plan direction of the sensitive axis (normalised on load); 3 entries for vertical."""
+
+
+@dc.dataclass
+class ModelSpec:
+    """Root of the model YAML."""
+
+    name: str = ""
+    floors: typing.List[FloorSpec] = dc.field(default_factory=list)
+    superstructure: SuperstructureSpec = dc.field(default_factory=SuperstructureSpec)
+    isolation: IsolationSpec = dc.field(default_factory=IsolationSpec)
+    sensors: typing.List[SensorSpec] = dc.field(default_factory=list)
+    ignored_channels: typing.List[str] = dc.field(default_factory=list)
+    """Dataset columns that are allowed but not modelled."""
+    gravity_m_s2: float = 9.81
+
+
+# ----------------------------------------------------------------------------------------
+# Validated model (what the code uses)
+# ----------------------------------------------------------------------------------------
+@dc.dataclass
+class Floor:
+    name: str
+    mass_kg: float
+    inertia_z_kg_m2: float
+    inertia_xy_kg_m2: np.ndarray  # (2,)
+    com_m: np.ndarray  # (2,) plan
+    elevation_m: float
+
+
+@dc.dataclass
+class Sensor:
+    name: str
+    floor: int
+    position_m: np.ndarray  # (2,)
+    direction: np.ndarray  # (3,) unit vector in world
+
+
+@dc.dataclass
+class Hysteresis:
+    """Resolved rubber-bearing law, stiffnesses in N/m."""
+
+    model: str  # BHM | THM | bouc_wen
+    k0: float
+    k1: float = 0.0
+    k2: float = 0.0
+    u_y: float = 0.0
+    u_B: float = 0.0
+    alpha: float = 0.0
+    beta: float = 0.5
+    gamma: float = 0.5
+    n: float = 2.0
+
+
+@dc.dataclass
+class Friction:
+    """Resolved slider friction: F_f(u, v) = (F0 + k_r·|u|)·φ(v), N."""
+
+    model: str  # CCFM | LCFM
+    F0_N: float
+    k_r_N_per_m: float
+    k_stick_N_per_m: float
+    slow_to_fast: float = 1.0
+    v_ref_m_s: float = 0.05
+
+
+@dc.dataclass
+class Bearing:
+    name: str
+    position_m: np.ndarray  # (2,) plan, building coordinates
+    hysteresis: typing.Optional[Hysteresis]
+    friction: typing.Optional[Friction]
+    viscous_N_s_per_m: float
+    fps: typing.Optional[FPSSpec]
+
+
+@dc.dataclass
+class BuildingModel:
+    """A validated building: floors, condensed stiffness over ``dofs``, bearings, sensors."""
+
+    name: str
+    source: str
+    floors: typing.List[Floor]
+    dofs: typing.List[str]
+    K: np.ndarray  # floor-major (n_floors*len(dofs))², SI
+    lambda_k: float
+    lambda_c: float
+    damping_convention: str
+    rigid: bool
+    bearings: typing.List[Bearing]
+    sensors: typing.List[Sensor]
+    ignored_channels: typing.List[str]
+    gravity_m_s2: float
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(sum(f.mass_kg for f in self.floors))
+
+    @property
+    def n_dof_per_floor(self) -> int:
+        return len(self.dofs)
+
+    def mass_matrix(self) -> np.ndarray:
+        """Diagonal condensed mass matrix (floor-major, same order as K), kg and kg·m²."""
+        diag = []
+        for f in self.floors:
+            for d in self.dofs:
+                diag.append(f.inertia_z_kg_m2 if d == "rz" else f.mass_kg)
+        return np.diag(diag)
+
+    def sensor_names(self) -> typing.List[str]:
+        return [s.name for s in self.sensors]
+
+    def floor_index(self, name: str) -> int:
+        for i, f in enumerate(self.floors):
+            if f.name == name:
+                return i
+        raise KeyError(name)
+
+    def damping_coefficient(self, lambda_k: float | None = None, lambda_c: float | None = None) -> float:
+        """a such that C = a·K (K the unscaled file matrix), s.  See damping_convention."""
+        lk = self.lambda_k if lambda_k is None else lambda_k
+        lc = self.lambda_c if lambda_c is None else lambda_c
+        return lc * lk * (lk if self.damping_convention == "table4" else 1.0)
+
+    def with_changes(self, **kw) -> "BuildingModel":
+        return dc.replace(self, **kw)
+
+
+def _positive(file, field, value):
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+        raise InputError(file, field, f"must be a positive number, got {value!r}")
+
+
+def _nonneg(file, field, value):
+    if not (math.isfinite(value) and value >= 0):
+        raise InputError(file, field, f"must be >= 0, got {value!r}")
+
+
+def _plan_point(file, field, value) -> np.ndarray:
+    if len(value) != 2 or not all(math.isfinite(v) for v in value):
+        raise InputError(file, field, f"must be a plan point [x, y] in m, got {value!r}")
+    return np.asarray(value, float)
+
+
+def read_stiffness_csv(path: Path, file_for_errors, field) -> np.ndarray:
+    """Read a square symmetric stiffness matrix (no header, comma separated)."""
+    if not path.is_file():
+        raise InputError(file_for_errors, field, f"stiffness file not found: {path}")
+    rows = []
+    with open(path) as fh:
+        for lineno, line in enumerate(fh, 1):
+            s = line.split("#", 1)[0].strip()
+            if not s:
+                continue
+            try:
+                rows.append([float(v) for v in s.split(",")])
+            except ValueError:
+                raise InputError(path, f"line {lineno}", "non-numeric stiffness entry") from None
+    if not rows:
+        raise InputError(path, field, "stiffness matrix is empty")
+    n = len(rows)
+    if any(len(r) != n for r in rows):
+        raise InputError(path, field, f"stiffness matrix is not square ({n} rows, row lengths "
+                         f"{sorted(set(len(r) for r in rows))})")
+    K = np.array(rows)
+    asym = np.max(np.abs(K - K.T)) / max(np.max(np.abs(K)), 1e-300)
+    if asym > 1e-6:
+        raise InputError(path, field, f"stiffness matrix is not symmetric "
+                         f"(max |K-Kᵀ|/max|K| = {asym:.2e})")
+    return 0.5 * (K + K.T)
+
+
+def _resolve_hysteresis(file, field, h: HysteresisSpec, M: float | None) -> Hysteresis:
+    model = h.model.strip()
+    aliases = {"bhm": "BHM", "bilinear": "BHM", "thm": "THM", "trilinear": "THM",
+               "bouc_wen": "bouc_wen", "boucwen": "bouc_wen"}
+    if model.lower() not in aliases:
+        raise InputError(file, f"{field}.model", f"unknown hysteresis model {model!r} "
+                         "(BHM, THM, bouc_wen)")
+    model = aliases[model.lower()]
+
+    def k(i):
+        kk = getattr(h, f"k{i}_N_per_m")
+        ff = getattr(h, f"f{i}_Hz")
+        if kk and ff:
+            raise InputError(file, f"{field}.k{i}_N_per_m", f"give k{i}_N_per_m or f{i}_Hz, not both")
+        if ff:
+            if M is None:
+                raise InputError(file, f"{field}.f{i}_Hz",
+                                 "frequencies are only meaningful for the lumped device")
+            _positive(file, f"{field}.f{i}_Hz", ff)
+            return M * (2 * math.pi * ff) ** 2
+        return kk
+
+    k0, k1, k2 = k(0), k(1), k(2)
+    _positive(file, f"{field}.k0", k0)
+    if model == "bouc_wen":
+        _positive(file, f"{field}.u_y_m", h.u_y_m)
+        if not 0 <= h.alpha < 1:
+            raise InputError(file, f"{field}.alpha", f"must be in [0, 1), got {h.alpha}")
+        _positive(file, f"{field}.n", h.n)
+        return Hysteresis("bouc_wen", k0, u_y=h.u_y_m, alpha=h.alpha, beta=h.beta,
+                          gamma=h.gamma, n=h.n)
+    _positive(file, f"{field}.u_y_m", h.u_y_m)
+    _nonneg(file, f"{field}.k1", k1)
+    if not k1 < k0:
+        raise InputError(file, f"{field}.k1", f"post-yield stiffness k1={k1:.6g} N/m must be "
+                         f"below k0={k0:.6g} N/m")
+    if model == "BHM":
+        return Hysteresis("BHM", k0, k1=k1, u_y=h.u_y_m)
+    _nonneg(file, f"{field}.k2", k2)
+    if not k2 < k1:
+        raise InputError(file, f"{field}.k2", f"third-branch stiffness k2={k2:.6g} N/m must be "
+                         f"below k1={k1:.6g} N/m")
+    if not h.u_B_m > h.u_y_m:
+        raise InputError(file, f"{field}.u_B_m", f"second breakpoint u_B={h.u_B_m} m must exceed "
+                         f"u_y={h.u_y_m} m")
+    return Hysteresis("THM", k0, k1=k1, k2=k2, u_y=h.u_y_m, u_B=h.u_B_m)
+
+
+def _resolve_friction(file, field, f: FrictionSpec, k0_ref: float | None) -> Friction:
+    model = f.model.strip().upper()
+    if model not in ("CCFM", "LCFM"):
+        raise InputError(file, f"{field}.model", f"unknown friction model {f.model!r} (CCFM, LCFM)")
+    if f.u_d0_m or f.r_d0:
+        if f.friction_force_N or f.slope_N_per_m:
+            raise InputError(file, field, "give u_d0_m/r_d0 or friction_force_N/slope_N_per_m, "
+                             "not both")
+        if k0_ref is None:
+            raise InputError(file, f"{field}.u_d0_m", "u_d0_m/r_d0 need a hysteresis k0 in the "
+                             "same device")
+        F0, kr = k0_ref * f.u_d0_m, k0_ref * f.r_d0
+    else:
+        F0, kr = f.friction_force_N, f.slope_N_per_m
+    _positive(file, f"{field}.friction_force_N", F0)
+    _nonneg(file, f"{field}.slope_N_per_m", kr)
+    if model == "CCFM" and kr:
+        raise InputError(file, f"{field}.r_d0", "CCFM has no slope; use LCFM")
+    if not 0 < f.slow_to_fast <= 1.5:
+        raise InputError(file, f"{field}.slow_to_fast", f"must be in (0, 1.5], got {f.slow_to_fast}")
+    _positive(file, f"{field}.velocity_scale_m_s", f.velocity_scale_m_s)
+    ks = f.stick_stiffness_N_per_m
+    if not ks:
+        ks = 1e4 * (k0_ref if k0_ref else F0 / 0.1)
+    _positive(file, f"{field}.stick_stiffness_N_per_m", ks)
+    return Friction(model, F0, kr, ks, f.slow_to_fast, f.velocity_scale_m_s)
+
+
+def _load_spec(path: Path) -> ModelSpec:
+    if not path.is_file():
+        raise InputError(path, None, "model file not found")
+    try:
+        return yaml_load_typed(schema=ModelSpec, filename=str(path))
+    except RuntimeError as e:
+        raise InputError(path, None, str(e).splitlines()[0]) from None
+    except (ValueError, TypeError, AssertionError) as e:
+        raise InputError(path, None, f"bad value: {str(e).splitlines()[0]}") from None
+
+
+def load_model(path: str | os.PathLike) -> BuildingModel:
+    """Load and validate a model YAML (and its stiffness CSV).  Raises InputError."""
+    path = Path(path)
+    spec = _load_spec(path)
+    return model_from_spec(spec, path)
+
+
+def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
+    file = str(path)
+    if not spec.floors:
+        raise InputError(file, "floors", "at least one floor (the base slab) is required")
+    floors = []
+    names = set()
+    for i, f in enumerate(spec.floors):
+        fld = f"floors[{i}]"
+        if not f.name:
+            raise InputError(file, f"{fld}.name", "missing")
+        if f.name in names:
+            raise InputError(file, f"{fld}.name", f"duplicate floor name {f.name!r}")
+        names.add(f.name)
+        _positive(file, f"{fld}.mass_kg", f.mass_kg)
+        _positive(file, f"{fld}.rotational_inertia_kg_m2", f.rotational_inertia_kg_m2)
+        rock = f.rocking_inertia_kg_m2 or [f.rotational_inertia_kg_m2 / 2] * 2
+        if len(rock) != 2:
+            raise InputError(file, f"{fld}.rocking_inertia_kg_m2", "must be [I_xx, I_yy]")
+        for v in rock:
+            _positive(file, f"{fld}.rocking_inertia_kg_m2", v)
+        floors.append(Floor(f.name, f.mass_kg, f.rotational_inertia_kg_m2, np.asarray(rock, float),
+                            _plan_point(file, f"{fld}.center_of_mass_m", f.center_of_mass_m),
+                            float(f.elevation_m)))
+    total_mass = sum(f.mass_kg for f in floors)
+
+    ss = spec.superstructure
+    if ss.model not in ("flexible", "rigid"):
+        raise InputError(file, "superstructure.model", f"must be flexible or rigid, got {ss.model!r}")
+    dofs = list(ss.dofs)
+    if not dofs or any(d not in PLAN_DOFS for d in dofs) or len(set(dofs)) != len(dofs):
+        raise InputError(file, "superstructure.dofs", f"must be distinct entries of {list(PLAN_DOFS)}, "
+                         f"got {dofs}")
+    dofs = [d for d in PLAN_DOFS if d in dofs]  # canonical order
+    nf, nd = len(floors), len(dofs)
+    if ss.stiffness_file:
+        Kfile = read_stiffness_csv(path.parent / ss.stiffness_file, file, "superstructure.stiffness_file")
+        if Kfile.shape[0] != nf * nd:
+            raise InputError(path.parent / ss.stiffness_file, "superstructure.stiffness_file",
+                             f"matrix is {Kfile.shape[0]}x{Kfile.shape[0]} but {nf} floors x "
+                             f"{nd} dofs {dofs} need {nf * nd}x{nf * nd}")
+        if ss.dof_order == "dof_major":
+            perm = [d * nf + f for f in range(nf) for d in range(nd)]
+            K = Kfile[np.ix_(perm, perm)]
+        elif ss.dof_order == "floor_major":
+            K = Kfile
+        else:
+            raise InputError(file, "superstructure.dof_order", "must be dof_major or floor_major")
+    elif ss.model == "flexible" and nf > 1:
+        raise InputError(file, "superstructure.stiffness_file", "a flexible superstructure with "
+                         "more than one floor needs a stiffness file")
+    else:
+        K = np.zeros((nf * nd, nf * nd))
+    _nonneg(file, "superstructure.lambda_c", ss.lambda_c)
+    if ss.damping_convention not in ("table4", "eq7"):
+        raise InputError(file, "superstructure.damping_convention", "must be table4 or eq7")
+    _positive(file, "superstructure.lambda_k", ss.lambda_k)
+
+    iso = spec.isolation
+    bearings: list[Bearing] = []
+    if iso.lumped is not None and iso.bearings:
+        raise InputError(file, "isolation", "give either lumped or bearings, not both")
+    if iso.lumped is not None:
+        L = iso.lumped
+        com = sum(f.mass_kg * f.com_m for f in floors) / total_mass
+        hyst = _resolve_hysteresis(file, "isolation.lumped.hysteresis", L.hysteresis, total_mass) \
+            if L.hysteresis else None
+        k0 = hyst.k0 if hyst else None
+        fric = _resolve_friction(file, "isolation.lumped.friction", L.friction, k0) if L.friction else None
+        _nonneg(file, "isolation.lumped.viscous_damping_ratio", L.viscous_damping_ratio)
+        c = 2 * L.viscous_damping_ratio * math.sqrt(k0 * total_mass) if (k0 and L.viscous_damping_ratio) else 0.0
+        bearings.append(Bearing("lumped", com, hyst, fric, c, None))
+    for i, b in enumerate(iso.bearings):
+        fld = f"isolation.bearings[{i}]"
+        hyst = _resolve_hysteresis(file, f"{fld}.hysteresis", b.hysteresis, None) if b.hysteresis else None
+        fric = _resolve_friction(file, f"{fld}.friction", b.friction, hyst.k0 if hyst else None) \
+            if b.friction else None
+        _nonneg(file, f"{fld}.viscous_N_s_per_m", b.viscous_N_s_per_m)
+        if b.fps is not None:
+            _positive(file, f"{fld}.fps.radius_m", b.fps.radius_m)
+            if not b.fps.mu >= 0:
+                raise InputError(file, f"{fld}.fps.mu", f"friction coefficient must be >= 0, got {b.fps.mu}")
+            if b.fps.model not in ("LDM", "SDM"):
+                raise InputError(file, f"{fld}.fps.model", "must be LDM or SDM")
+            if b.fps.placement not in ("downward", "upward"):
+                raise InputError(file, f"{fld}.fps.placement", "must be downward or upward")
+        if hyst is None and fric is None and not b.viscous_N_s_per_m and b.fps is None:
+            raise InputError(file, fld, "bearing has no hysteresis, friction, viscous or fps law")
+        bearings.append(Bearing(b.name or f"bearing{i}", _plan_point(file, f"{fld}.position_m", b.position_m),
+                                hyst, fric, b.viscous_N_s_per_m, b.fps))
+    if not bearings:
+        raise InputError(file, "isolation", "no isolation system: give lumped or bearings")
+
+    sensors = []
+    snames = set()
+    for i, s in enumerate(spec.sensors):
+        fld = f"sensors[{i}]"
+        if not s.name:
+            raise InputError(file, f"{fld}.name", "missing")
+        if s.name in snames:
+            raise InputError(file, f"{fld}.name", f"duplicate sensor name {s.name!r}")
+        snames.add(s.name)
+        if s.floor not in names:
+            raise InputError(file, f"{fld}.floor", f"unknown floor {s.floor!r} (floors: {sorted(names)})")
+        d = np.zeros(3)
+        if len(s.direction) not in (2, 3):
+            raise InputError(file, f"{fld}.direction", "must have 2 (plan) or 3 entries")
+        d[: len(s.direction)] = s.direction
+        nrm = np.linalg.norm(d)
+        if not np.isfinite(nrm) or nrm < 1e-12:
+            raise InputError(file, f"{fld}.direction", f"zero or invalid direction vector {s.direction}")
+        sensors.append(Sensor(s.name, [f.name for f in floors].index(s.floor),
+                              _plan_point(file, f"{fld}.position_m", s.position_m), d / nrm))
+    _positive(file, "gravity_m_s2", spec.gravity_m_s2)
+    return BuildingModel(spec.name or path.stem, file, floors, dofs, K, ss.lambda_k, ss.lambda_c,
+                         ss.damping_convention, ss.model == "rigid", bearings, sensors, list(spec.ignored_channels),
+                         spec.gravity_m_s2)

@@ -1,0 +1,101 @@
+"""Modal analysis of the condensed model.
+
+Free-free (the whole building on its isolators, linearised with the bearings' initial
+stiffness) or fixed-base (Eq. 5 of seed 000: the base floor is the input, the remaining
+floors are analysed with the partition K of the free-free matrix).  With C = λc·λk·K (Eq. 7)
+the modes do not depend on λk, ω_n = ω_{1,n}·√λk and ζ_n = λc·λk·ω_n/2 (Table 4; see
+``damping_convention`` in drakeiso.io.model_file for the reading of C).
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+import scipy.linalg
+
+from drakeiso.io.model_file import BuildingModel
+
+
+@dc.dataclass
+class Modes:
+    """Undamped modes of M q̈ + K q = 0, sorted by frequency."""
+
+    frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    shapes: np.ndarray  # columns, mass-normalised
+    dof_labels: list
+
+    def as_dict(self) -> dict:
+        return {"frequencies_hz": [float(f) for f in self.frequencies_hz],
+                "damping_ratios": [float(z) for z in self.damping_ratios],
+                "dof_labels": self.dof_labels}
+
+
+def dof_labels(model: BuildingModel, floors=None) -> list:
+    floors = range(len(model.floors)) if floors is None else floors
+    return [f"{model.floors[i].name}.{d}" for i in floors for d in model.dofs]
+
+
+def fixed_base_partition(model: BuildingModel):
+    """(M, K, M_b, K_b) of Eq. 2 for floors 1..n with the base floor as input, SI.
+
+    Returns the mass and stiffness of the upper floors (not scaled by λk) and the couplings
+    to the base-floor DOFs (M_b = 0 for the lumped diagonal mass)."""
+    nd = model.n_dof_per_floor
+    Mfull = model.mass_matrix()
+    up = slice(nd, None)
+    base = slice(0, nd)
+    return Mfull[up, up], model.K[up, up], Mfull[up, base], model.K[up, base]
+
+
+def _isolation_stiffness(model: BuildingModel) -> np.ndarray:
+    """Initial (k0) plan stiffness of the bearings acting on the base floor DOFs."""
+    nd = model.n_dof_per_floor
+    Kb = np.zeros((nd, nd))
+    com = model.floors[0].com_m
+    for b in model.bearings:
+        k = 0.0
+        if b.hysteresis is not None:
+            k += b.hysteresis.k0
+        if b.fps is not None:
+            k += model.total_mass_kg * model.gravity_m_s2 / len(model.bearings) / b.fps.radius_m
+        r = b.position_m - com
+        # plan displacement of the bearing point: [x - θ r_y, y + θ r_x]
+        T = np.zeros((2, nd))
+        for j, d in enumerate(model.dofs):
+            if d == "x":
+                T[0, j] = 1
+            elif d == "y":
+                T[1, j] = 1
+            else:
+                T[:, j] = [-r[1], r[0]]
+        Kb += k * T.T @ T
+    return Kb
+
+
+def modal_analysis(model: BuildingModel, fixed_base: bool = False,
+                   lambda_k: float | None = None, lambda_c: float | None = None) -> Modes:
+    """Modes of the condensed model; λk, λc default to the model file's values."""
+    lk = model.lambda_k if lambda_k is None else lambda_k
+    a = model.damping_coefficient(lk, lambda_c)  # C = a·K
+    if fixed_base:
+        if len(model.floors) < 2:
+            raise ValueError("fixed-base modes need at least one floor above the base")
+        M, K, _, _ = fixed_base_partition(model)
+        Kt = lk * K
+        labels = dof_labels(model, range(1, len(model.floors)))
+        Kd = K
+    else:
+        M = model.mass_matrix()
+        Kd = model.K
+        Kt = lk * model.K
+        nd = model.n_dof_per_floor
+        Kt[:nd, :nd] += _isolation_stiffness(model)
+        labels = dof_labels(model)
+    w2, phi = scipy.linalg.eigh(Kt, M)
+    w = np.sqrt(np.clip(w2, 0, None))
+    # modal damping of C = a·K projected on each mode (exact when C ∝ Kt)
+    c_modal = a * np.einsum("in,ij,jn->n", phi, Kd, phi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        zeta = np.where(w > 0, c_modal / (2 * w), 0.0)
+    return Modes(w / (2 * np.pi), zeta, phi, labels)

@@ -1,0 +1,45 @@
+# Solarino building (seed 000), civic number 25, in the test conditions of July 2004.
+# Variant BHM + LCFM of Table 1 (second row).
+# Floors: Table 2 of seed 000 (m_x in kN·s²/m and I_z in kN·s²·m, converted to kg and kg·m²).
+# Superstructure: Table 3 condensed stiffness (stiffness.csv, SI), DOFs x and rz per floor,
+#   with the identified λk = 0.3387, λc = 0.0242 of Table 4 (C = λc·λk·K, Eq. 7).
+# Isolation: one lumped device at the base centre of mass, Table 1 (k_i = M·(2π f_i)²,
+#   M = Σ m_x = 1384.58e3 kg), friction of the 13 sliders as in Table 1.
+# Plan geometry and accelerometers: ASSUMED.  The paper's Fig. 2 and Fig. 6 give no
+#   coordinates.  We take a 26 m (x, longitudinal) by 11.6 m (y) plan centred on the
+#   centre of mass of every floor (I_z/m = 68 m² ≈ (26² + 11.6²)/12), storey height 3.2 m,
+#   stations at the plan corners (±12 m, ±5 m):
+#     base (four horizontal transducers, Fig. 6): 01 at S1 (-12,-5) X; 08 at S1 (-12,-5) Y;
+#       06 at S3 (12, 5) X; 07 at S2 (12,-5) Y (tests 1-5; X in tests 6-8: see
+#       solarino_thm_ccfm_s2x.yaml);
+#     floors 1-4: 02 at S4, 03 at S5, 04 at S6, 05 at S7, all at (-12, 5), X;
+#     roof, station S8 at (12,-5): 12 in X and 13 in Y.
+name: solarino-bhm-lcfm
+floors:
+  - {name: ground, mass_kg: 422490.0, rotational_inertia_kg_m2: 28748210.0, elevation_m: 0.0}
+  - {name: first, mass_kg: 255110.0, rotational_inertia_kg_m2: 17761990.0, elevation_m: 3.2}
+  - {name: second, mass_kg: 243300.0, rotational_inertia_kg_m2: 16657380.0, elevation_m: 6.4}
+  - {name: third, mass_kg: 240580.0, rotational_inertia_kg_m2: 16504340.0, elevation_m: 9.6}
+  - {name: fourth, mass_kg: 223100.0, rotational_inertia_kg_m2: 13765390.0, elevation_m: 12.8}
+superstructure:
+  model: flexible
+  stiffness_file: stiffness.csv
+  dofs: [x, rz]
+  dof_order: dof_major
+  lambda_k: 0.3387
+  lambda_c: 0.0242
+isolation:
+  lumped:
+    hysteresis: {model: BHM, u_y_m: 0.018, f0_Hz: 0.525, f1_Hz: 0.394}
+    friction: {model: LCFM, u_d0_m: 0.0033, r_d0: 0.002}
+sensors:
+  - {name: "01", floor: ground, position_m: [-12.0, -5.0], direction: [1, 0]}
+  - {name: "08", floor: ground, position_m: [-12.0, -5.0], direction: [0, 1]}
+  - {name: "06", floor: ground, position_m: [12.0, 5.0], direction: [1, 0]}
+  - {name: "07", floor: ground, position_m: [12.0, -5.0], direction: [0, 1]}
+  - {name: "02", floor: first, position_m: [-12.0, 5.0], direction: [1, 0]}
+  - {name: "03", floor: second, position_m: [-12.0, 5.0], direction: [1, 0]}
+  - {name: "04", floor: third, position_m: [-12.0, 5.0], direction: [1, 0]}
+  - {name: "05", floor: fourth, position_m: [-12.0, 5.0], direction: [1, 0]}
+  - {name: "12", floor: fourth, position_m: [12.0, -5.0], direction: [1, 0]}
+  - {name: "13", floor: fourth, position_m: [12.0, -5.0], direction: [0, 1]}
