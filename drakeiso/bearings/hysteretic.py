@@ -23,6 +23,8 @@ BHM_NO_SECOND_BREAK_M = 1.0e3
 
 def hysteretic_params(h) -> list:
     """Parameter row [k0, k1, k2, u_y, u_B] (N/m, m) of a resolved Hysteresis."""
+    if h.model == "linear":
+        return [h.k0, h.k0, h.k0, BHM_NO_SECOND_BREAK_M, BHM_NO_SECOND_BREAK_M]
     if h.model == "BHM":
         return [h.k0, h.k1, h.k1, h.u_y, BHM_NO_SECOND_BREAK_M]
     return [h.k0, h.k1, h.k2, h.u_y, h.u_B]

@@ -93,7 +93,7 @@ class SuperstructureSpec:
 class HysteresisSpec:
     """Rubber bearing hysteresis.
 
-    ``BHM``: slopes k0, k1, breakpoint u_y.  ``THM``: slopes k0, k1, k2, breakpoints u_y, u_B.
+    ``linear``: elastic spring k0.  ``BHM``: slopes k0, k1, breakpoint u_y.  ``THM``: slopes k0, k1, k2, breakpoints u_y, u_B.
     ``bouc_wen``: smooth; initial stiffness k0, post-yield ratio alpha, yield u_y, beta, gamma, n.
     Stiffnesses either directly (k*_N_per_m) or, for the lumped device of Table 1, as
     frequencies of the total mass M: k_i = M·(2π f_i)²."""
@@ -374,11 +374,11 @@ def read_stiffness_csv(path: Path, file_for_errors, field) -> np.ndarray:
 
 def _resolve_hysteresis(file, field, h: HysteresisSpec, M: float | None) -> Hysteresis:
     model = h.model.strip()
-    aliases = {"bhm": "BHM", "bilinear": "BHM", "thm": "THM", "trilinear": "THM",
+    aliases = {"linear": "linear", "bhm": "BHM", "bilinear": "BHM", "thm": "THM", "trilinear": "THM",
                "bouc_wen": "bouc_wen", "boucwen": "bouc_wen"}
     if model.lower() not in aliases:
         raise InputError(file, f"{field}.model", f"unknown hysteresis model {model!r} "
-                         "(BHM, THM, bouc_wen)")
+                         "(linear, BHM, THM, bouc_wen)")
     model = aliases[model.lower()]
 
     def k(i):
@@ -396,6 +396,8 @@ def _resolve_hysteresis(file, field, h: HysteresisSpec, M: float | None) -> Hyst
 
     k0, k1, k2 = k(0), k(1), k(2)
     _positive(file, f"{field}.k0", k0)
+    if model == "linear":
+        return Hysteresis("linear", k0, k1=k0, k2=k0)
     if model == "bouc_wen":
         _positive(file, f"{field}.u_y_m", h.u_y_m)
         if not 0 <= h.alpha < 1:
