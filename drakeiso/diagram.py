@@ -21,6 +21,7 @@ from pydrake.systems.primitives import Adder, MatrixGain
 
 from drakeiso.bearings import (BoucWenBearings, FrictionBearings, HystereticBearings,
                                ViscousBearings, bouc_wen_params, friction_params, hysteretic_params)
+from drakeiso.bearings.fps import FPSBearings, fps_base_dofs, fps_params
 from drakeiso.io.model_file import BuildingModel
 from drakeiso.sensors import SensorSystem
 from drakeiso.superstructure import CondensedStiffness, PlantLayout, add_building_to_plant
@@ -61,6 +62,7 @@ class IsolatedBuilding:
 def _bank_specs(model: BuildingModel):
     """Group the model's bearings by kind: kind -> (class, bearing indices, param rows)."""
     groups = {}
+    n_fps = sum(b.fps is not None for b in model.bearings)
 
     def add(kind, cls, i, row):
         groups.setdefault(kind, (cls, [], []))
@@ -78,7 +80,11 @@ def _bank_specs(model: BuildingModel):
         if b.viscous_N_s_per_m:
             add("viscous", ViscousBearings, i, [b.viscous_N_s_per_m])
         if b.fps is not None:
-            raise NotImplementedError("FPS bearings are built by drakeiso.bearings.fps")
+            if not model.rigid and len(model.floors) > 1:
+                raise NotImplementedError("FPS under a flexible multi-floor superstructure: the upper "
+                                          "floors have no vertical DOFs (use superstructure.model: rigid)")
+            add("fps", FPSBearings, i, fps_params(b.fps, model.total_mass_kg * model.gravity_m_s2 / n_fps,
+                                                   model.gravity_m_s2))
     return groups
 
 
@@ -89,7 +95,7 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     plant = builder.AddSystem(MultibodyPlant(0.0))
     plant.set_name("plant")
     plant.mutable_gravity_field().set_gravity_vector([0, 0, -model.gravity_m_s2])
-    layout = add_building_to_plant(plant, model)
+    layout = add_building_to_plant(plant, model, base_extra_dofs=fps_base_dofs(model))
     nq, nv = layout.nq, layout.nv
     state = plant.get_state_output_port()
 
@@ -112,7 +118,9 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     banks = {}
     for kind, (cls, idx, rows) in _bank_specs(model).items():
         pos = np.array([model.bearings[i].position_m for i in idx]) - base_com
-        bank = builder.AddSystem(cls(layout.base, pos, np.array(rows), [model.bearings[i].name for i in idx]))
+        extra = {"com_height_m": layout.body_com_m[0][2]} if kind == "fps" else {}
+        bank = builder.AddSystem(cls(layout.base, pos, np.array(rows), [model.bearings[i].name for i in idx],
+                                     **extra))
         bank.set_name(kind)
         builder.Connect(state, bank.get_input_port())
         forces.append(bank.GetOutputPort("generalized_force"))

@@ -18,3 +18,6 @@ class InputError(ValueError):
         self.problem = problem
         parts = [p for p in (self.file, field) if p]
         super().__init__(": ".join(parts + [problem]).replace("\n", " "))
+
+    def __reduce__(self):  # picklable across worker processes
+        return (InputError, (self.file, self.field, self.problem))

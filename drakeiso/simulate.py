@@ -120,6 +120,8 @@ def set_initial_conditions(building: IsolatedBuilding, context, excitation: Exci
     x = np.concatenate([q, v])
     for bank in building.banks.values():
         bank.set_push_state(bank.GetMyMutableContextFromRoot(context), x)
+        if hasattr(bank, "set_equilibrium"):  # FPS: vertical equilibrium of the base
+            bank.set_equilibrium(bank.GetMyMutableContextFromRoot(context), plant, pc)
 
 
 class Runner:

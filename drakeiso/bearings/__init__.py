@@ -4,3 +4,4 @@ from drakeiso.bearings.friction import FrictionBearings, friction_params
 from drakeiso.bearings.hysteretic import (BoucWenBearings, HystereticBearings, bouc_wen_params,
                                           hysteretic_params)
 from drakeiso.bearings.viscous import ViscousBearings
+from drakeiso.bearings.fps import FPSBearings, fps_base_dofs, fps_params

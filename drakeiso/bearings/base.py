@@ -25,24 +25,35 @@ from pydrake.systems.framework import (BasicVector, LeafSystem,
 
 @dc.dataclass
 class BaseKinematics:
-    """Where the base body's DOFs sit in the plant state vector [q; v]."""
+    """Where the base body's DOFs sit in the plant state vector [q; v].
+
+    ``q_index``/``v_index`` map DOF names (x, y, z, rx, ry, rz) to indices in q and v.  A
+    batch of independent buildings in one plant (drakeiso.batch) passes one such pair per
+    copy in ``copies``; bearing i of a bank then belongs to copy ``i // bearings_per_copy``."""
 
     nq: int
     nv: int
-    q_index: dict  # dof name (x, y, z, rx, ry, rz) -> index in q
-    v_index: dict  # dof name -> index in v
+    q_index: dict
+    v_index: dict
+    copies: list = dc.field(default_factory=list)  # [(q_index, v_index)] per copy, or empty
 
-    def __post_init__(self):
-        # flat indices into the plant state [q; v] (−1: the base lacks that DOF)
-        self.qx, self.qy, self.qth = (self.q_index.get(d, -1) for d in ("x", "y", "rz"))
-        self.vx, self.vy, self.vth = (self.nq + self.v_index[d] if d in self.v_index else -1
-                                      for d in ("x", "y", "rz"))
-
-    def plan_state(self, state: np.ndarray):
-        """(x, y, θ) in m, m, rad and their rates; 0 for DOFs the base lacks."""
-        q = [state[self.q_index[k]] if k in self.q_index else 0.0 for k in ("x", "y", "rz")]
-        v = [state[self.nq + self.v_index[k]] if k in self.v_index else 0.0 for k in ("x", "y", "rz")]
-        return np.array(q), np.array(v)
+    def index_arrays(self, nb: int):
+        """Per-bearing flat indices into [q; v; 0] for x, y, rz and their rates (absent DOFs
+        point at the trailing 0) and into [τ; sink] for the generalized forces."""
+        bases = self.copies or [(self.q_index, self.v_index)]
+        per = nb // len(bases)
+        if per * len(bases) != nb:
+            raise ValueError(f"{nb} bearings cannot be split over {len(bases)} copies")
+        absent_x, absent_t = self.nq + self.nv, self.nv
+        out = {k: np.zeros(nb, int) for k in ("qx", "qy", "qth", "vx", "vy", "vth", "tx", "ty", "tth")}
+        for c, (qi, vi) in enumerate(bases):
+            sl = slice(c * per, (c + 1) * per)
+            for dof, (qk, vk, tk) in {"x": ("qx", "vx", "tx"), "y": ("qy", "vy", "ty"),
+                                      "rz": ("qth", "vth", "tth")}.items():
+                out[qk][sl] = qi.get(dof, absent_x)
+                out[vk][sl] = self.nq + vi[dof] if dof in vi else absent_x
+                out[tk][sl] = vi.get(dof, absent_t)
+        return out
 
 
 class BearingBank(LeafSystem):
@@ -60,8 +71,7 @@ class BearingBank(LeafSystem):
         self.names = list(names) if names is not None else [f"b{i}" for i in range(self.nb)]
         params = np.asarray(params, float).reshape(self.nb, len(self.param_names))
         self._nz = self.nb * self.n_states_per_bearing
-        self._d = np.zeros((self.nb, 2))
-        self._ddot = np.zeros((self.nb, 2))
+        self._ix = kinematics.index_arrays(self.nb)
         self._state_port = self.DeclareVectorInputPort("plant_state", kinematics.nq + kinematics.nv)
         self._param_index = self.DeclareNumericParameter(BasicVector(params.ravel()))
         self.DeclareContinuousState(self._nz + 1)
@@ -106,41 +116,28 @@ class BearingBank(LeafSystem):
 
     def kinematics(self, state):
         """Plan deformation d (nb,2) m, rate ḋ (nb,2) m/s, rotated arms r' (nb,2) m."""
-        k = self.kin
-        x = state[k.qx] if k.qx >= 0 else 0.0
-        y = state[k.qy] if k.qy >= 0 else 0.0
-        xd = state[k.vx] if k.vx >= 0 else 0.0
-        yd = state[k.vy] if k.vy >= 0 else 0.0
-        rr = self.r
-        d = self._d
-        ddot = self._ddot
-        if k.qth >= 0:
-            th, thd = state[k.qth], state[k.vth]
-            c, s = np.cos(th), np.sin(th)
-            rr = self.r @ np.array([[c, s], [-s, c]])
-            d[:] = rr - self.r
-            ddot[:, 0] = -thd * rr[:, 1]
-            ddot[:, 1] = thd * rr[:, 0]
-        else:
-            d[:] = 0.0
-            ddot[:] = 0.0
-        d[:, 0] += x
-        d[:, 1] += y
-        ddot[:, 0] += xd
-        ddot[:, 1] += yd
-        return d.copy(), ddot.copy(), rr
+        ix = self._ix
+        se = np.append(state, 0.0)
+        th, thd = se[ix["qth"]], se[ix["vth"]]
+        c, s = np.cos(th), np.sin(th)
+        r = self.r
+        rr = np.empty_like(r)
+        rr[:, 0] = c * r[:, 0] - s * r[:, 1]
+        rr[:, 1] = s * r[:, 0] + c * r[:, 1]
+        d = rr - r
+        d[:, 0] += se[ix["qx"]]
+        d[:, 1] += se[ix["qy"]]
+        ddot = np.empty_like(r)
+        ddot[:, 0] = se[ix["vx"]] - thd * rr[:, 1]
+        ddot[:, 1] = se[ix["vy"]] + thd * rr[:, 0]
+        return d, ddot, rr
 
     def generalized_force(self, f, rr):
-        tau = np.zeros(self.kin.nv)
-        k = self.kin
-        fx, fy = f[:, 0], f[:, 1]
-        if k.vx >= 0:
-            tau[k.vx - k.nq] = fx.sum()
-        if k.vy >= 0:
-            tau[k.vy - k.nq] = fy.sum()
-        if k.vth >= 0:
-            tau[k.vth - k.nq] = (rr[:, 0] * fy - rr[:, 1] * fx).sum()
-        return tau
+        """τ (nv) of forces f (nb,2) applied at the bearing points (arms rr)."""
+        ix, n = self._ix, self.kin.nv + 1
+        tau = (np.bincount(ix["tx"], f[:, 0], n) + np.bincount(ix["ty"], f[:, 1], n)
+               + np.bincount(ix["tth"], rr[:, 0] * f[:, 1] - rr[:, 1] * f[:, 0], n))
+        return tau[:-1]
 
     def _calc_cache(self, context, value):
         state = self._state_port.Eval(context)

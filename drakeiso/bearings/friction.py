@@ -3,9 +3,9 @@
 Stick–slip is REGULARISED, not event-detected: each slider is an elastic–perfectly-plastic
 element (drakeiso.bearings.plasticity) whose elastic branch is a stiff stick spring k_s.
 While sticking, the slider's plastic displacement p does not move, so the base is held
-where it stopped (to within F_f/k_s, e.g. 0.3 µm for the Solarino defaults) and cannot
+where it stopped (to within F_f/k_s, e.g. 3 µm for the Solarino defaults) and cannot
 creep however long it sticks; sliding starts when the other forces exceed F_f and then
-the friction force is exactly F_f opposing the slip.  Defaults k_s = 1e4·k0 (lumped device).
+the friction force is exactly F_f opposing the slip.  Default k_s = 1e3·k0 (drakeiso.io.model_file.STICK_STIFFNESS_FACTOR).
 
     CCFM:  F_f = F0                     (Table 1: F0 = k0·u_d0)
     LCFM:  F_f = F0 + k_r·|d|           (Table 1: k_r = k0·r_d0)

@@ -39,6 +39,10 @@ from pydrake.common.yaml import yaml_load_typed
 from drakeiso.errors import InputError
 
 PLAN_DOFS = ("x", "y", "rz")
+STICK_STIFFNESS_FACTOR = 1e3
+"""Default stick stiffness of sliders relative to k0: the base creeps by at most F_f/k_s
+(Solarino: u_d0/1000 = 3 µm) while stuck, and the stick mode stays ~30x faster than the
+isolation mode (stiffer only costs integrator steps)."""
 ALL_DOFS = ("x", "y", "z", "rx", "ry", "rz")
 
 
@@ -137,8 +141,8 @@ class FrictionSpec:
     velocity_scale_m_s: float = 0.05
     """Velocity scale v_ref of the velocity dependence, m/s."""
     stick_stiffness_N_per_m: float = 0.0
-    """Stiffness of the regularised stick branch, N/m.  0: 1e4·(k0 of the device) for the
-    lumped device, or 1e4·F0/0.1 m otherwise; see drakeiso.bearings.friction."""
+    """Stiffness of the regularised stick branch, N/m.  0: 1e3·(k0 of the same bearing or
+    device), or 1e3·F0/(0.1 m) without one; see drakeiso.bearings.friction."""
 
 
 @dc.dataclass
@@ -146,15 +150,23 @@ class FPSSpec:
     """Frictional pendulum bearing (seed 001).  Used by drakeiso.bearings.fps."""
 
     radius_m: float = 0.0
+    """Radius R of the spherical sliding surface (Eq. 5a), m."""
     mu: float = 0.0
+    """Friction coefficient μ_fast (Eq. 15), dimensionless."""
     mu_slow: float = -1.0
     """Friction coefficient at zero velocity (−1: same as mu)."""
     velocity_scale_m_s: float = 0.05
+    """v_ref of μ(v) = μ_fast − (μ_fast − μ_slow)·exp(−|v|/v_ref), m/s."""
     model: str = "LDM"
     """``LDM`` (spherical surface) or ``SDM`` (plane plus spring N/R)."""
     placement: str = "downward"
+    """``downward`` (dish on the ground) or ``upward`` (dish on the structure)."""
     normal_stiffness_N_per_m: float = 0.0
     """Compliant normal law stiffness, N/m (0: 2e4·W_total/(R·n_bearings))."""
+    normal_damping_ratio: float = 1.0
+    """Damping of the normal law as a ratio of critical for the bearing's vertical mode."""
+    stick_stiffness_N_per_m: float = 0.0
+    """Tangential stick-spring stiffness, N/m (0: the normal stiffness)."""
 
 
 @dc.dataclass
@@ -180,6 +192,11 @@ class LumpedDeviceSpec:
     friction: typing.Optional[FrictionSpec] = None
     viscous_damping_ratio: float = 0.0
     """Linear viscous damping as a ratio of critical for k0 (dimensionless)."""
+    torsional_radius_m: float = 0.0
+    """0 (default): one device at the base centre of mass, no torsional stiffness (the SDOF
+    model of seed 000).  ρ > 0: the device is split into four equal quarters at
+    (±ρ/√2, ±ρ/√2) from the centre of mass, so it keeps its translational law and gains the
+    torsional stiffness k·ρ² of a bearing layout with polar radius of gyration ρ (m)."""
 
 
 @dc.dataclass
@@ -445,9 +462,46 @@ def _resolve_friction(file, field, f: FrictionSpec, k0_ref: float | None) -> Fri
     _positive(file, f"{field}.velocity_scale_m_s", f.velocity_scale_m_s)
     ks = f.stick_stiffness_N_per_m
     if not ks:
-        ks = 1e4 * (k0_ref if k0_ref else F0 / 0.1)
+        ks = STICK_STIFFNESS_FACTOR * (k0_ref if k0_ref else F0 / 0.1)
     _positive(file, f"{field}.stick_stiffness_N_per_m", ks)
     return Friction(model, F0, kr, ks, f.slow_to_fast, f.velocity_scale_m_s)
+
+
+def _scaled_law(law, factor):
+    """A Hysteresis or Friction with its forces/stiffnesses scaled (displacements kept)."""
+    if law is None:
+        return None
+    if isinstance(law, Hysteresis):
+        return dc.replace(law, k0=law.k0 * factor, k1=law.k1 * factor, k2=law.k2 * factor)
+    return dc.replace(law, F0_N=law.F0_N * factor, k_r_N_per_m=law.k_r_N_per_m * factor,
+                      k_stick_N_per_m=law.k_stick_N_per_m * factor)
+
+
+def _check_fps_support(file, floors, dofs, rigid, bearings):
+    """FPS bearings must carry the weight at rest: the static normal forces of a rigid base
+    on equal vertical springs, N_i = a + b·x_i + c·y_i (ΣN = W, moments about the centre of
+    mass zero; b only with rocking about y, i.e. dofs has x; c only with y), must be > 0."""
+    idx = [i for i, b in enumerate(bearings) if b.fps is not None]
+    if not idx:
+        return
+    m = np.array([f.mass_kg for f in floors])
+    com = (m[:, None] * np.array([f.com_m for f in floors])).sum(0) / m.sum() if rigid else floors[0].com_m
+    r = np.array([bearings[i].position_m for i in idx]) - com
+    cols = [np.ones(len(idx))] + [r[:, j] for j, d in ((0, "x"), (1, "y")) if d in dofs]
+    A = np.column_stack(cols)
+    lhs = A.T @ A
+    if np.linalg.matrix_rank(lhs) < lhs.shape[0]:
+        raise InputError(file, f"isolation.bearings[{idx[0]}].position_m", "the FPS bearings cannot "
+                         "carry the base against rocking (too few or collinear bearings)")
+    rhs = np.zeros(len(cols))
+    rhs[0] = 1.0
+    share = A @ np.linalg.solve(lhs, rhs)  # N_i / W
+    for k, i in enumerate(idx):
+        if share[k] <= 1e-9:
+            raise InputError(file, f"isolation.bearings[{i}].position_m",
+                             f"FPS bearing {bearings[i].name!r} would carry N = {share[k]:.3g}·W <= 0 at "
+                             "rest (tension): the bearings do not carry the weight (centre of mass "
+                             "outside their support)")
 
 
 def _load_spec(path: Path) -> ModelSpec:
@@ -538,7 +592,14 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
         fric = _resolve_friction(file, "isolation.lumped.friction", L.friction, k0) if L.friction else None
         _nonneg(file, "isolation.lumped.viscous_damping_ratio", L.viscous_damping_ratio)
         c = 2 * L.viscous_damping_ratio * math.sqrt(k0 * total_mass) if (k0 and L.viscous_damping_ratio) else 0.0
-        bearings.append(Bearing("lumped", com, hyst, fric, c, None))
+        _nonneg(file, "isolation.lumped.torsional_radius_m", L.torsional_radius_m)
+        if L.torsional_radius_m > 0:
+            a = L.torsional_radius_m / math.sqrt(2)
+            for j, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
+                bearings.append(Bearing(f"lumped_q{j + 1}", com + a * np.array([sx, sy]),
+                                        _scaled_law(hyst, 0.25), _scaled_law(fric, 0.25), c / 4, None))
+        else:
+            bearings.append(Bearing("lumped", com, hyst, fric, c, None))
     for i, b in enumerate(iso.bearings):
         fld = f"isolation.bearings[{i}]"
         hyst = _resolve_hysteresis(file, f"{fld}.hysteresis", b.hysteresis, None) if b.hysteresis else None
@@ -553,12 +614,18 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
                 raise InputError(file, f"{fld}.fps.model", "must be LDM or SDM")
             if b.fps.placement not in ("downward", "upward"):
                 raise InputError(file, f"{fld}.fps.placement", "must be downward or upward")
+            if b.fps.mu_slow != -1.0 and not b.fps.mu_slow >= 0:
+                raise InputError(file, f"{fld}.fps.mu_slow", f"must be >= 0 (or -1), got {b.fps.mu_slow}")
+            _positive(file, f"{fld}.fps.velocity_scale_m_s", b.fps.velocity_scale_m_s)
+            for name in ("normal_stiffness_N_per_m", "normal_damping_ratio", "stick_stiffness_N_per_m"):
+                _nonneg(file, f"{fld}.fps.{name}", getattr(b.fps, name))
         if hyst is None and fric is None and not b.viscous_N_s_per_m and b.fps is None:
             raise InputError(file, fld, "bearing has no hysteresis, friction, viscous or fps law")
         bearings.append(Bearing(b.name or f"bearing{i}", _plan_point(file, f"{fld}.position_m", b.position_m),
                                 hyst, fric, b.viscous_N_s_per_m, b.fps))
     if not bearings:
         raise InputError(file, "isolation", "no isolation system: give lumped or bearings")
+    _check_fps_support(file, floors, dofs, ss.model == "rigid", bearings)
 
     sensors = []
     snames = set()

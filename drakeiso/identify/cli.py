@@ -1,0 +1,107 @@
+"""``drakeiso identify MODEL.yaml DATASET.yaml --params SPEC.yaml --out DIR [--resume]``."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from drakeiso.errors import InputError
+
+
+def identify(model_path, dataset_path, spec_path, out_dir, resume=False, workers=None, weights=None,
+             stop_after_generations=None, errors=True, plots=True):
+    """Python API of the command: returns an IdentificationResult (None if stopped early)."""
+    from drakeiso.identify.core import run_identification
+    from drakeiso.identify.stage1 import ProblemFactory, load_problem_inputs
+
+    _, _, ds, params, opts = load_problem_inputs(model_path, dataset_path, spec_path)  # checks first
+    if weights:
+        opts.weights.update(weights)
+    factory = ProblemFactory(str(model_path), str(dataset_path), str(spec_path))
+    if weights:
+        factory = _WeightedFactory(factory, dict(opts.weights))
+    res = run_identification(factory, params, opts, out_dir, resume=resume, workers=workers,
+                             stop_after_generations=stop_after_generations, errors=errors)
+    if res is not None and plots:
+        prob = factory()
+        plot_fit(prob, np.array([res.parameters[p.name] for p in params]), Path(out_dir))
+    return res
+
+
+class _WeightedFactory:
+    def __init__(self, inner, weights):
+        self.inner, self.weights = inner, weights
+
+    def __call__(self):
+        prob = self.inner()
+        prob.opts.weights.update(self.weights)
+        o = prob.objective
+        o.w = {k: np.array([self.weights.get(c, 1.0) for c in o.names[k]]) for k in o.w}
+        return prob
+
+
+def plot_fit(problem, values, out: Path):
+    """fit_<test>.png: simulated against measured signals per channel (cf. Figs. 3, 4, 8)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from drakeiso.io.atomic import atomic_path
+
+    pred = problem.predict(values)
+    for t in problem.dataset.tests:
+        meas = problem._measured(t)
+        names = problem._channels(t)
+        fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.5 * len(names) + 1), sharex=True, squeeze=False)
+        tt = t.time_s - t.time_s[0]
+        for i, c in enumerate(names):
+            ax = axes[i, 0]
+            ax.plot(tt, meas[:, i], "k", lw=0.6, label="measured")
+            ax.plot(tt, pred[t.name][: len(tt), i], "r", lw=0.6, label="simulated")
+            ax.set_ylabel(f"{c}\n[m/s²]", fontsize=8)
+            ax.grid(alpha=0.3)
+        axes[0, 0].legend(loc="upper right", fontsize=8)
+        axes[-1, 0].set_xlabel("time since release [s]")
+        fig.suptitle(f"{t.name}: simulated vs measured")
+        fig.tight_layout()
+        with atomic_path(out / f"fit_{t.name}.png") as tmp:
+            fig.savefig(tmp, dpi=100)
+        plt.close(fig)
+
+
+def _parse_weights(text):
+    if not text:
+        return None
+    out = {}
+    for item in text.split(","):
+        name, _, w = item.partition("=")
+        try:
+            out[name.strip()] = float(w)
+        except ValueError:
+            raise InputError(None, "--weights", f"expected CHANNEL=WEIGHT, got {item!r}") from None
+    return out
+
+
+def cmd_identify(args) -> int:
+    out = args.out or args.resume
+    if not out:
+        raise InputError(None, "--out", "give --out DIR (or --resume DIR)")
+    res = identify(args.model, args.dataset, args.params, out, resume=bool(args.resume),
+                   workers=args.workers, weights=_parse_weights(args.weights))
+    print(json.dumps({"parameters": res.parameters, "standard_errors": res.standard_errors,
+                      "objective": res.objective, "evaluations": res.evaluations,
+                      "wall_time_s": round(res.wall_time_s, 1)}, indent=2))
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("identify", help="identify model parameters from measured data (CMA-ES)")
+    p.add_argument("model")
+    p.add_argument("dataset")
+    p.add_argument("--params", required=True, help="parameter spec YAML")
+    p.add_argument("--out", help="output folder")
+    p.add_argument("--resume", metavar="DIR", help="continue an interrupted run in DIR")
+    p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
+    p.add_argument("--weights", help="channel weights, e.g. 01=1,02=0.5")
+    p.set_defaults(func=cmd_identify)

@@ -1,0 +1,288 @@
+"""The identification engine: objective, IPOP-CMA-ES with checkpoints, standard errors.
+
+Objective (documented in the README): for parameter values θ,
+
+    J(θ) = Σ_tests Σ_channels w_c · mean_t[(y_sim − y_meas)²] / var_t(y_meas)
+
+over the fit window (``skip_s`` after the release dropped), after an optional zero-phase
+low-pass of both signals (``lowpass_hz``).  NRMSE per channel = sqrt(mean(r²)/var(y_meas)).
+
+Optimiser: the ``cma`` package's ask/tell loop in the unit cube (bounds handled by cma),
+restarted with population doubling (IPOP-CMA-ES, as seed 000 did), seeded; the state
+(CMA object, numpy RNG, restart index, best point, counters) is written atomically after
+every generation, so ``resume`` continues an interrupted run with no lost work and ends
+at the same result as an uninterrupted run.  Candidates of a generation are evaluated in
+parallel worker processes.
+
+Standard errors: Gauss–Newton at the optimum, cov = s²·(JᵀJ)⁻¹ with J the Jacobian of the
+residuals normalised per channel by their RMS (forward differences), inflated by
+N/N_eff = f_s/(2·f_lp) when a low-pass makes neighbouring residuals correlated.
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import multiprocessing as mp
+import os
+import pickle
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import scipy.signal
+
+from drakeiso.io.atomic import atomic_write_bytes, atomic_write_json
+
+
+def lowpass(y: np.ndarray, fs_hz: float, fc_hz: float) -> np.ndarray:
+    """Zero-phase 4th-order Butterworth low-pass along axis 0 (fc_hz ≤ 0: unchanged)."""
+    if fc_hz <= 0 or fc_hz >= 0.5 * fs_hz:
+        return y
+    sos = scipy.signal.butter(4, fc_hz, fs=fs_hz, output="sos")
+    return scipy.signal.sosfiltfilt(sos, y, axis=0)
+
+
+@dc.dataclass
+class Fit:
+    """Per-test residual statistics."""
+
+    objective: float
+    nrmse: dict  # test -> {channel: nrmse}
+
+
+class Objective:
+    """Filtered, weighted, variance-normalised squared error of predictions against data."""
+
+    def __init__(self, measured: dict, fs_hz: float, channel_names: dict, lowpass_hz=0.0, skip_s=0.0,
+                 weights=None):
+        self.fs, self.fc = fs_hz, lowpass_hz
+        self.start = int(round(skip_s * fs_hz))
+        self.meas = {k: lowpass(np.asarray(v, float), fs_hz, lowpass_hz)[self.start:] for k, v in measured.items()}
+        self.names = channel_names
+        w = weights or {}
+        self.w = {k: np.array([w.get(c, 1.0) for c in channel_names[k]]) for k in measured}
+        self.var = {k: np.maximum(np.var(m, axis=0), 1e-30) for k, m in self.meas.items()}
+
+    def residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
+        n = len(self.meas[test]) + self.start
+        p = np.asarray(predicted, float)[:n]
+        if len(p) < n:  # a failed or short run: pad with its last value
+            p = np.vstack([p, np.repeat(p[-1:], n - len(p), 0)])
+        return lowpass(p, self.fs, self.fc)[self.start:] - self.meas[test]
+
+    def fit(self, predictions: dict) -> Fit:
+        J, nr = 0.0, {}
+        for k, p in predictions.items():
+            r = self.residuals(k, p)
+            mse = np.mean(r ** 2, axis=0) / self.var[k]
+            J += float(np.sum(self.w[k] * mse))
+            nr[k] = {c: float(np.sqrt(m)) for c, m in zip(self.names[k], mse)}
+        return Fit(J, nr)
+
+    def whitened(self, predictions: dict, scale: dict) -> np.ndarray:
+        """Residuals divided by per-channel RMS ``scale`` (from the optimum), stacked."""
+        return np.concatenate([(self.residuals(k, p) / scale[k]).ravel() for k, p in predictions.items()])
+
+    def effective_fraction(self) -> float:
+        return min(1.0, 2 * self.fc / self.fs) if self.fc > 0 else 1.0
+
+
+# ---------------------------------------------------------------------------------------
+# Parallel evaluation: each worker builds its own problem once (Drake objects stay there).
+# ---------------------------------------------------------------------------------------
+_WORKER = {}
+
+
+def _init_worker(factory):
+    _WORKER["problem"] = factory()
+
+
+def _eval_worker(values_list):
+    prob = _WORKER["problem"]
+    return [prob.objective_of(v) for v in values_list]
+
+
+class Evaluator:
+    """Evaluates objective values of many parameter vectors, in parallel if workers > 1."""
+
+    def __init__(self, factory, workers: int):
+        self.factory = factory
+        self.workers = max(1, workers)
+        self.local = None
+        self.pool = None
+
+    def __enter__(self):
+        if self.workers > 1:
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                            initializer=_init_worker, initargs=(self.factory,))
+        return self
+
+    def __exit__(self, *exc):
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+
+    def problem(self):
+        if self.local is None:
+            self.local = self.factory()
+        return self.local
+
+    def __call__(self, values_list):
+        if self.pool is None:
+            return [self.problem().objective_of(v) for v in values_list]
+        chunks = [values_list[i::self.workers] for i in range(self.workers)]
+        futures = [self.pool.submit(_eval_worker, c) for c in chunks if c]
+        parts = [f.result() for f in futures]
+        out = [None] * len(values_list)
+        for w, part in enumerate(parts):
+            out[w::self.workers] = part
+        return out
+
+
+# ---------------------------------------------------------------------------------------
+# IPOP-CMA-ES with checkpoints
+# ---------------------------------------------------------------------------------------
+CHECKPOINT = "checkpoint.pkl"
+
+
+@dc.dataclass
+class SearchState:
+    restart: int = 0
+    es: object = None
+    rng_state: object = None
+    evaluations: int = 0
+    generations: int = 0
+    best_x: np.ndarray | None = None
+    best_f: float = math.inf
+    history: list = dc.field(default_factory=list)  # (evaluations, best_f)
+    wall_s: float = 0.0
+    done: bool = False
+
+
+def _progress(st: SearchState, rate: float, popsize: int):
+    if os.environ.get("DRAKEISO_QUIET"):
+        return
+    msg = (f"\rrestart {st.restart} | gen {st.generations:4d} | pop {popsize:3d} | "
+           f"best {st.best_f:.4e} | evals {st.evaluations:6d} | {rate:6.2f} evals/s")
+    print(msg, end="", file=sys.stderr, flush=True)
+
+
+def cma_search(evaluate, x0, params, opts, out_dir: Path, resume: bool, stop_after_generations=None):
+    """Minimise in [0,1]^n with IPOP-CMA-ES; returns the final SearchState."""
+    import cma
+
+    ckpt = out_dir / CHECKPOINT
+    if resume and ckpt.exists():
+        st = pickle.loads(ckpt.read_bytes())
+        np.random.set_state(st.rng_state)
+    else:
+        st = SearchState()
+    n = len(x0)
+    base_pop = opts.popsize or (4 + int(3 * math.log(n)))
+    gens_here = 0
+    while not st.done:
+        if st.es is None:
+            pop = base_pop * 2 ** st.restart
+            st.es = cma.CMAEvolutionStrategy(list(x0), opts.sigma0, {
+                "seed": opts.seed + 1000 * st.restart, "popsize": pop, "bounds": [0.0, 1.0],
+                "verbose": -9, "tolfun": opts.tol_fun, "tolx": 1e-8,
+                "maxfevals": max(opts.max_evaluations - st.evaluations, pop)})
+        es = st.es
+        t0 = time.time()
+        X = es.ask()
+        F = evaluate([np.asarray(x) for x in X])
+        es.tell(X, F)
+        st.evaluations += len(X)
+        st.generations += 1
+        i = int(np.argmin(F))
+        if F[i] < st.best_f:
+            st.best_f, st.best_x = float(F[i]), np.asarray(X[i]).copy()
+        st.history.append((st.evaluations, st.best_f))
+        dt = time.time() - t0
+        st.wall_s += dt
+        _progress(st, len(X) / max(dt, 1e-9), es.popsize)
+        if es.stop() or st.evaluations >= opts.max_evaluations:
+            st.restart += 1
+            st.es = None
+            if st.restart > opts.restarts or st.evaluations >= opts.max_evaluations:
+                st.done = True
+        st.rng_state = np.random.get_state()
+        atomic_write_bytes(ckpt, pickle.dumps(st))
+        gens_here += 1
+        if stop_after_generations is not None and gens_here >= stop_after_generations and not st.done:
+            break
+    if not os.environ.get("DRAKEISO_QUIET"):
+        print(file=sys.stderr)
+    return st
+
+
+def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objective) -> np.ndarray:
+    """Approximate standard errors of ``values`` (same units), see module docstring."""
+    base = problem.predict(values)
+    scale = {}
+    for k, p in base.items():
+        r = objective.residuals(k, p)
+        scale[k] = np.maximum(np.sqrt(np.mean(r ** 2, axis=0)), 1e-12 * np.sqrt(objective.var[k]))
+    e0 = objective.whitened(base, scale)
+    J = np.zeros((len(e0), len(values)))
+    for j, p in enumerate(params):
+        h = 1e-4 * (p.upper - p.lower)
+        v = values.copy()
+        v[j] = v[j] + h if v[j] + h <= p.upper else v[j] - h
+        J[:, j] = (objective.whitened(problem.predict(v), scale) - e0) / (v[j] - values[j])
+    try:
+        cov = np.linalg.pinv(J.T @ J) / objective.effective_fraction()
+    except np.linalg.LinAlgError:
+        return np.full(len(values), np.nan)
+    return np.sqrt(np.clip(np.diag(cov), 0, None))
+
+
+@dc.dataclass
+class IdentificationResult:
+    """Estimator output (plain object; ``as_dict`` is what result.json holds)."""
+
+    parameters: dict  # name -> value (SI)
+    standard_errors: dict  # name -> value
+    objective: float
+    nrmse: dict  # test -> channel -> value
+    evaluations: int
+    generations: int
+    restarts: int
+    wall_time_s: float
+    history: list
+
+    def as_dict(self) -> dict:
+        return dc.asdict(self)
+
+
+def run_identification(factory, params, opts, out_dir, resume=False, workers=None,
+                       stop_after_generations=None, errors=True) -> IdentificationResult | None:
+    """Full pipeline: search (checkpointed), standard errors, result.json.
+
+    ``factory()`` builds a problem with ``objective_of(values)``, ``predict(values)`` ->
+    {test: (n, nch)} and ``objective`` (an :class:`Objective`).  Returns None if stopped early."""
+    from drakeiso.identify.params import unit_vector, values_of
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    x0 = unit_vector(params, [p.initial for p in params])
+    nworkers = workers if workers is not None else (opts.workers or os.cpu_count() or 1)
+    with Evaluator(factory, nworkers) as ev:
+        st = cma_search(lambda X: ev([values_of(params, x) for x in X]), x0, params, opts, out_dir,
+                        resume, stop_after_generations)
+        if not st.done:
+            return None
+        prob = ev.problem()
+    t0 = time.time()
+    best = values_of(params, st.best_x)
+    fit = prob.objective.fit(prob.predict(best))
+    se = gauss_newton_errors(prob, best, params, prob.objective) if errors else np.full(len(best), np.nan)
+    res = IdentificationResult(
+        parameters={p.name: float(v) for p, v in zip(params, best)},
+        standard_errors={p.name: float(s) for p, s in zip(params, se)},
+        objective=fit.objective, nrmse=fit.nrmse, evaluations=st.evaluations,
+        generations=st.generations, restarts=st.restart, wall_time_s=st.wall_s + (time.time() - t0),
+        history=st.history)
+    atomic_write_json(out_dir / "result.json", res.as_dict())
+    return res

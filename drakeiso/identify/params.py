@@ -1,0 +1,197 @@
+"""The parameter-spec file of an identification: what to identify, where it lives, bounds.
+
+    parameters:
+      - {name: u_y, path: isolation.lumped.hysteresis.u_y_m, lower: 0.005, upper: 0.05, scale: log}
+      - {name: f0, path: isolation.lumped.hysteresis.f0_Hz, lower: 0.3, upper: 1.0}
+      - {name: u0, path: test.initial_displacement, lower: 0.03, upper: 0.2, per_test: true}
+    options:
+      seed: 1
+      lowpass_hz: 2.0
+
+``path`` is a dotted path into the model YAML (list items as ``bearings[3]``), or
+``test.initial_displacement`` for the release amplitude of each test.  ``per_test: true``
+makes one copy of the parameter per test (named ``u0[test5]``).  Values are in the units of
+the field the path names (SI, as the model schema says).
+"""
+import dataclasses as dc
+import math
+import re
+import typing
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.yaml import yaml_load_typed
+
+from drakeiso.errors import InputError
+
+
+@dc.dataclass
+class ParameterSpec:
+    """One identified quantity."""
+
+    name: str = ""
+    path: str = ""
+    """Dotted path into the model YAML, or test.initial_displacement (m)."""
+    lower: float = 0.0
+    """Lower bound, in the units of the field."""
+    upper: float = 0.0
+    """Upper bound, in the units of the field."""
+    scale: str = "linear"
+    """``linear`` or ``log`` (search in log space; needs lower > 0)."""
+    per_test: bool = False
+    """One value per test (e.g. u0) instead of one shared value."""
+    initial: float = float("nan")
+    """Starting value (default: the model's value, or the geometric/arithmetic mid-point)."""
+
+
+@dc.dataclass
+class IdentifyOptions:
+    """Optimiser and objective settings."""
+
+    seed: int = 1
+    sigma0: float = 0.25
+    """Initial step size in the normalised [0, 1] parameter space."""
+    popsize: int = 0
+    """Initial population (0: CMA-ES default 4 + 3 ln n); doubled at each restart (IPOP)."""
+    restarts: int = 2
+    max_evaluations: int = 4000
+    tol_fun: float = 1e-10
+    lowpass_hz: float = 0.0
+    """Zero-phase low-pass of simulated AND measured signals before comparison (0: none).
+    With a rigid-superstructure model on real data, a cut-off below the first
+    superstructure frequency keeps the post-release burst out of the fit."""
+    skip_s: float = 0.0
+    """Seconds after the release left out of the objective."""
+    weights: typing.Dict[str, float] = dc.field(default_factory=dict)
+    """Channel weights (default 1)."""
+    accuracy: float = 1e-4
+    """Integrator accuracy used during the search."""
+    workers: int = 0
+    """Parallel worker processes (0: all cores)."""
+    superstructure: str = ""
+    """Override of the model file's superstructure model: ``rigid`` or ``flexible``."""
+
+
+@dc.dataclass
+class SpecFile:
+    parameters: typing.List[ParameterSpec] = dc.field(default_factory=list)
+    options: IdentifyOptions = dc.field(default_factory=IdentifyOptions)
+
+
+@dc.dataclass
+class Parameter:
+    """One coordinate of the search vector."""
+
+    name: str
+    path: str
+    lower: float
+    upper: float
+    log: bool
+    test: typing.Optional[str]  # test name for per-test parameters
+    initial: float
+
+    def to_unit(self, value: float) -> float:
+        if self.log:
+            return (math.log(value) - math.log(self.lower)) / (math.log(self.upper) - math.log(self.lower))
+        return (value - self.lower) / (self.upper - self.lower)
+
+    def from_unit(self, x: float) -> float:
+        x = min(max(x, 0.0), 1.0)
+        if self.log:
+            return math.exp(math.log(self.lower) + x * (math.log(self.upper) - math.log(self.lower)))
+        return self.lower + x * (self.upper - self.lower)
+
+
+_SEG = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)(\[(\d+)\])?$")
+
+
+def get_path(obj, path: str):
+    """Value at a dotted path (``a.b[2].c``) of nested dataclasses; KeyError if absent."""
+    for seg in path.split("."):
+        m = _SEG.match(seg)
+        if not m or obj is None or not dc.is_dataclass(obj) or not hasattr(obj, m.group(1)):
+            raise KeyError(seg)
+        obj = getattr(obj, m.group(1))
+        if m.group(3) is not None:
+            i = int(m.group(3))
+            if not isinstance(obj, list) or i >= len(obj):
+                raise KeyError(seg)
+            obj = obj[i]
+    return obj
+
+
+def set_path(obj, path: str, value):
+    """Set the field at a dotted path in place."""
+    head, _, last = path.rpartition(".")
+    parent = get_path(obj, head) if head else obj
+    m = _SEG.match(last)
+    if m.group(3) is not None:
+        getattr(parent, m.group(1))[int(m.group(3))] = value
+    else:
+        setattr(parent, m.group(1), value)
+
+
+TEST_U0_PATH = "test.initial_displacement"
+
+
+def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing.Dict[str, float]):
+    """Read and check a parameter spec against the model spec; returns (parameters, options)."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(path, None, "parameter spec not found")
+    try:
+        spec = yaml_load_typed(schema=SpecFile, filename=str(path))
+    except RuntimeError as e:
+        raise InputError(path, None, str(e).splitlines()[0]) from None
+    except (ValueError, TypeError, AssertionError) as e:
+        raise InputError(path, None, f"bad value: {str(e).splitlines()[0]}") from None
+    if not spec.parameters:
+        raise InputError(path, "parameters", "no parameters to identify")
+    out, names = [], set()
+    for i, p in enumerate(spec.parameters):
+        fld = f"parameters[{i}]"
+        if not p.name:
+            raise InputError(path, f"{fld}.name", "missing")
+        if p.name in names:
+            raise InputError(path, f"{fld}.name", f"duplicate parameter {p.name!r}")
+        names.add(p.name)
+        if not (math.isfinite(p.lower) and math.isfinite(p.upper)) or p.lower >= p.upper:
+            raise InputError(path, f"{fld}.lower", f"bounds must satisfy lower < upper, got [{p.lower}, {p.upper}]")
+        if p.scale not in ("linear", "log"):
+            raise InputError(path, f"{fld}.scale", "must be linear or log")
+        if p.scale == "log" and p.lower <= 0:
+            raise InputError(path, f"{fld}.lower", "log scale needs lower > 0")
+        if p.path == TEST_U0_PATH:
+            if not p.per_test:
+                raise InputError(path, f"{fld}.per_test", f"{TEST_U0_PATH} is per test: set per_test: true")
+            for t in test_names:
+                init = p.initial if math.isfinite(p.initial) else nominal_u0.get(t, float("nan"))
+                out.append(Parameter(f"{p.name}[{t}]", p.path, p.lower, p.upper, p.scale == "log", t,
+                                     _initial(init, p)))
+            continue
+        try:
+            current = get_path(model_spec, p.path)
+        except KeyError as e:
+            raise InputError(path, f"{fld}.path", f"{p.path!r} does not exist in the model "
+                             f"(no field {e.args[0]!r})") from None
+        if not isinstance(current, (int, float)) or isinstance(current, bool):
+            raise InputError(path, f"{fld}.path", f"{p.path!r} is not a number in the model")
+        if p.per_test:
+            raise InputError(path, f"{fld}.per_test", "only test.initial_displacement can be per test")
+        init = p.initial if math.isfinite(p.initial) else float(current)
+        out.append(Parameter(p.name, p.path, p.lower, p.upper, p.scale == "log", None, _initial(init, p)))
+    return out, spec.options
+
+
+def _initial(value, p: ParameterSpec) -> float:
+    if math.isfinite(value) and p.lower < value < p.upper:
+        return float(value)
+    return math.sqrt(p.lower * p.upper) if p.scale == "log" else 0.5 * (p.lower + p.upper)
+
+
+def unit_vector(params: typing.List[Parameter], values) -> np.ndarray:
+    return np.array([p.to_unit(v) for p, v in zip(params, values)])
+
+
+def values_of(params: typing.List[Parameter], x) -> np.ndarray:
+    return np.array([p.from_unit(xi) for p, xi in zip(params, x)])

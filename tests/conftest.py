@@ -1,0 +1,57 @@
+"""Shared fixtures and helpers of the drakeiso test suite."""
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import SimulatorConfig
+
+from drakeiso.io.model_file import load_model
+
+REPO = Path(__file__).resolve().parents[1]
+SOLARINO_DIR = REPO / "models" / "solarino"
+SOLARINO_THM_CCFM = SOLARINO_DIR / "solarino_thm_ccfm.yaml"
+SOLARINO_BHM_LCFM = SOLARINO_DIR / "solarino_bhm_lcfm.yaml"
+
+
+def write_model(tmp_path, yaml_text: str, stiffness=None, name: str = "model.yaml"):
+    """Write ``yaml_text`` (dedented) to ``tmp_path/name`` and load it.
+
+    ``stiffness``: optional square matrix written as ``stiffness.csv`` next to the YAML
+    (the YAML then refers to it as ``stiffness_file: stiffness.csv``)."""
+    tmp_path = Path(tmp_path)
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    if stiffness is not None:
+        K = np.atleast_2d(np.asarray(stiffness, float))
+        (tmp_path / "stiffness.csv").write_text(
+            "\n".join(",".join(repr(float(v)) for v in row) for row in K) + "\n")
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(yaml_text))
+    return load_model(path)
+
+
+def accurate_config(accuracy: float = 1e-9, max_step_size: float = 0.01) -> SimulatorConfig:
+    """Error-controlled RK3 at a tight accuracy, dense output (no forced publishes)."""
+    return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=accuracy,
+                           max_step_size=max_step_size, use_error_control=True,
+                           publish_every_time_step=False)
+
+
+@pytest.fixture
+def model_writer(tmp_path):
+    """``model_writer(yaml_text, stiffness=None)`` -> BuildingModel written under tmp_path."""
+    def _write(yaml_text, stiffness=None, name="model.yaml"):
+        return write_model(tmp_path, yaml_text, stiffness, name)
+    return _write
+
+
+@pytest.fixture(scope="session")
+def solarino_thm_ccfm():
+    return load_model(SOLARINO_THM_CCFM)
+
+
+@pytest.fixture(scope="session")
+def solarino_bhm_lcfm():
+    return load_model(SOLARINO_BHM_LCFM)

@@ -1,0 +1,168 @@
+"""Issue 6 acceptance checks: FPS bearings (drakeiso.bearings.fps) on Example 1 of
+Almazán & De la Llera (2002): rigid block, B = H = 1 m, m = 1000 kg, R = 1 m, two FPS at ±B,
+initial CM velocity 2 m/s.  Exact values (REFERENCE.md): LDM peak 0.6051 m, period 2.060 s;
+SDM 0.6386 m, 2.006 s."""
+from __future__ import annotations
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import SimulatorConfig
+
+from drakeiso.bearings.fps import fps_history, uplift_intervals
+from drakeiso.errors import InputError
+from drakeiso.io.model_file import load_model
+from drakeiso.reference.fps_augmented import (RigidBlockFPS, normal_forces_closed_form,
+                                              normal_forces_closed_form_sdm, simulate_reference)
+from drakeiso.simulate import Excitation, Runner
+
+MODELS = Path(__file__).resolve().parents[1] / "models" / "almazan_example1"
+G = 9.81
+W = 1000.0 * G
+R = 1.0
+FINE = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-5, max_step_size=0.01,
+                       use_error_control=True, publish_every_time_step=False)
+COARSE = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-4, max_step_size=0.01,
+                         use_error_control=True, publish_every_time_step=False)
+
+
+def model(kind="ldm", mu=None):
+    m = load_model(MODELS / f"almazan_example1_{kind}.yaml")
+    if mu is not None:
+        m = m.with_changes(bearings=[dc.replace(b, fps=dc.replace(b.fps, mu=mu)) for b in m.bearings])
+    return m
+
+
+def run(m, duration, config=FINE, excitation=None):
+    r = Runner(m, excitation or Excitation.impulse((2.0, 0.0)), config)
+    res = r.run(duration, 0.005)
+    b = r.building
+    qi, vi, nq = b.layout.base.q_index, b.layout.base.v_index, b.layout.nq
+    s = res.plant_state
+    out = dict(res=res, t=res.time_s, x=s[:, qi["x"]], z=s[:, qi["z"]], th=s[:, qi["ry"]],
+               vx=s[:, nq + vi["x"]], vz=s[:, nq + vi["z"]])
+    out.update(fps_history(b, res))
+    return out
+
+
+def peak_and_period(t, x):
+    i = int(np.argmax(x))
+    y0, y1, y2 = x[i - 1], x[i], x[i + 1]
+    peak = y1 - 0.25 * (y0 - y2) ** 2 / (y0 - 2 * y1 + y2)
+    j = np.where((x[:-1] < 0) & (x[1:] >= 0))[0]
+    return peak, float((t[j] - x[j] * (t[j + 1] - t[j]) / (x[j + 1] - x[j]))[0])
+
+
+def block(kind, mu=0.0):
+    return RigidBlockFPS(1000.0, None, 1.0, 1.0, R, mu, model=kind.upper(), gravity_m_s2=G)
+
+
+@pytest.fixture(scope="module")
+def ldm():
+    return run(model("ldm"), 2.2)
+
+
+@pytest.fixture(scope="module")
+def sdm():
+    return run(model("sdm"), 2.2)
+
+
+def test_ldm_peak_period_rotation_constraint(ldm):
+    peak, period = peak_and_period(ldm["t"], ldm["x"])
+    assert peak == pytest.approx(0.6051, rel=3e-3)
+    assert period == pytest.approx(2.060, rel=3e-3)
+    assert np.max(np.abs(ldm["th"])) < 1e-4
+    assert np.max(np.abs(ldm["delta"])) < 1e-4 * R  # constraint error of the compliant law
+
+
+def test_sdm_peak_period_rotation(sdm):
+    peak, period = peak_and_period(sdm["t"], sdm["x"])
+    assert peak == pytest.approx(0.6386, rel=3e-3)
+    assert period == pytest.approx(2.006, rel=3e-3)
+    assert np.max(np.abs(sdm["th"])) < 1e-4
+    assert np.max(np.abs(sdm["delta"])) < 1e-4 * R
+
+
+def test_ldm_normal_forces_eq_a8(ldm):
+    v = np.hypot(ldm["vx"], ldm["vz"])
+    N1, N2 = normal_forces_closed_form(block("ldm"), ldm["x"], v)
+    assert np.max(np.abs(ldm["N"][:, 0] - N1)) < 5e-3 * W
+    assert np.max(np.abs(ldm["N"][:, 1] - N2)) < 5e-3 * W
+    Nt = ldm["N"].sum(axis=1) / W
+    assert np.max(np.abs(Nt - (np.sqrt(1 - (ldm["x"] / R) ** 2) + v ** 2 / (G * R)))) < 5e-3
+    assert Nt[0] == pytest.approx(1.4077, abs=1e-3)  # the equilibrium hook carries m·v²/R at t = 0
+    assert uplift_intervals(ldm["t"], ldm["N"]) == [[], []]
+
+
+def test_sdm_normal_forces_eq_a9(sdm):
+    N1, N2 = normal_forces_closed_form_sdm(block("sdm"), sdm["x"])
+    assert np.max(np.abs(sdm["N"] - np.c_[N1, N2])) < 5e-3 * W
+    assert np.max(np.abs(sdm["N"].sum(axis=1) / W - 1.0)) < 5e-3
+
+
+def test_energy_balance_without_friction(ldm, sdm):
+    for r in (ldm, sdm):
+        assert r["res"].energy_balance_error < 5e-3
+
+
+@pytest.fixture(scope="module")
+def ldm_mu():
+    return run(model("ldm", mu=0.07), 10.0, COARSE)
+
+
+def test_friction_matches_reference_and_sticks(ldm_mu):
+    ref = simulate_reference(block("ldm", 0.07), 10.0, 0.005, v0_m_s=(2.0, 0.0))
+    d = ldm_mu
+    assert np.max(np.abs(d["x"] - ref.q[:, 0])) < 0.01 * np.max(np.abs(ref.q[:, 0]))
+    assert np.max(np.abs(d["N"] - ref.normal_forces_N)) < 0.01 * np.max(ref.normal_forces_N)
+    # at rest inside |x| <= μR, and really stuck (no creep) over the last 2 s
+    last = d["t"] > 8.0
+    assert np.all(np.abs(d["x"][last]) <= 0.07 * R * 1.001)
+    assert np.ptp(d["x"][last]) < 1e-5
+    assert np.all(np.abs(d["vx"][last]) < 1e-3)
+
+
+def test_energy_balance_with_friction(ldm_mu):
+    res = ldm_mu["res"]
+    assert res.energy_balance_error < 5e-3
+    e = res.energy_J
+    assert e["fps_dissipated"][-1] > 0.95 * e["kinetic"][0]
+
+
+def test_at_rest_stays_at_rest():
+    d = run(model("ldm", mu=0.07), 1.0, COARSE, Excitation("free"))
+    assert np.max(np.abs(d["x"])) < 1e-9
+    assert np.max(np.abs(d["z"] - d["z"][0])) < 1e-9
+    assert np.allclose(d["N"], W / 2, rtol=1e-6)
+
+
+def _write(tmp_path, positions, radius=1.0, mu=0.0):
+    text = (MODELS / "almazan_example1_ldm.yaml").read_text()
+    text = text.replace("position_m: [-1.0, 0.0]", f"position_m: [{positions[0]}, 0.0]")
+    text = text.replace("position_m: [1.0, 0.0]", f"position_m: [{positions[1]}, 0.0]")
+    text = text.replace("radius_m: 1.0, mu: 0.0", f"radius_m: {radius}, mu: {mu}")
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("kw,field", [
+    (dict(radius=0.0), "isolation.bearings[0].fps.radius_m"),
+    (dict(radius=-1.0), "isolation.bearings[0].fps.radius_m"),
+    (dict(mu=-0.1), "isolation.bearings[0].fps.mu"),
+])
+def test_bad_fps_parameters(tmp_path, kw, field):
+    p = _write(tmp_path, (-1.0, 1.0), **kw)
+    with pytest.raises(InputError) as e:
+        load_model(p)
+    assert e.value.field == field and e.value.file == str(p)
+
+
+def test_bearings_that_do_not_carry_the_weight(tmp_path):
+    p = _write(tmp_path, (2.0, 5.0))  # both on one side of the CM: bearing 1 in tension
+    with pytest.raises(InputError) as e:
+        load_model(p)
+    assert e.value.field == "isolation.bearings[1].position_m" or e.value.field == "isolation.bearings[0].position_m"
+    assert "tension" in str(e.value) and str(p) in str(e.value)
