@@ -47,7 +47,7 @@ class IsolatedBuilding:
     """The built diagram and handles to its parts."""
 
     diagram: object
-    model: BuildingModel
+    model: BuildingModel  # of copy 0 (all copies share the structure)
     layout: PlantLayout
     plant: MultibodyPlant
     banks: dict  # kind -> BearingBank
@@ -89,13 +89,18 @@ def _bank_specs(model: BuildingModel):
 
 
 def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = None,
-                                lambda_c: float | None = None) -> IsolatedBuilding:
-    """Build the diagram of ``model`` (λk, λc default to the model file's)."""
+                                lambda_c: float | None = None, copies: int = 1) -> IsolatedBuilding:
+    """Build the diagram of ``model`` (λk, λc default to the model file's).
+
+    ``copies`` > 1 builds a batch: that many independent copies of the building in one
+    plant, each bearing system holding the bearings of all copies (copy-major), so one
+    Python evaluation serves every copy.  Copies share the ground-acceleration input and
+    the integrator; their parameters and initial conditions are set per copy."""
     builder = DiagramBuilder()
     plant = builder.AddSystem(MultibodyPlant(0.0))
     plant.set_name("plant")
     plant.mutable_gravity_field().set_gravity_vector([0, 0, -model.gravity_m_s2])
-    layout = add_building_to_plant(plant, model, base_extra_dofs=fps_base_dofs(model))
+    layout = add_building_to_plant(plant, model, base_extra_dofs=fps_base_dofs(model), copies=copies)
     nq, nv = layout.nq, layout.nv
     state = plant.get_state_output_port()
 
@@ -117,10 +122,12 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     base_com = layout.body_com_m[0][:2]
     banks = {}
     for kind, (cls, idx, rows) in _bank_specs(model).items():
-        pos = np.array([model.bearings[i].position_m for i in idx]) - base_com
+        pos = np.tile(np.array([model.bearings[i].position_m for i in idx]) - base_com, (copies, 1))
+        names = [model.bearings[i].name for i in idx]
+        if copies > 1:
+            names = [f"c{c}_{n}" for c in range(copies) for n in names]
         extra = {"com_height_m": layout.body_com_m[0][2]} if kind == "fps" else {}
-        bank = builder.AddSystem(cls(layout.base, pos, np.array(rows), [model.bearings[i].name for i in idx],
-                                     **extra))
+        bank = builder.AddSystem(cls(layout.base, pos, np.tile(np.array(rows), (copies, 1)), names, **extra))
         bank.set_name(kind)
         builder.Connect(state, bank.get_input_port())
         forces.append(bank.GetOutputPort("generalized_force"))

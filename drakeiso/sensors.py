@@ -18,7 +18,7 @@ from drakeiso.superstructure import PlantLayout
 
 class SensorSystem(LeafSystem):
     """Inputs ``plant_state``, ``generalized_acceleration``, ``ground_acceleration``;
-    output ``sensor_accelerations`` (one entry per sensor of the model, m/s²)."""
+    output ``sensor_accelerations`` (one entry per sensor of the model and copy, m/s²)."""
 
     def __init__(self, layout: PlantLayout, model: BuildingModel):
         super().__init__()
@@ -30,15 +30,16 @@ class SensorSystem(LeafSystem):
         self._ag = self.DeclareVectorInputPort("ground_acceleration", 3)
         self.groups = []  # (body, sensor indices, points in body frame (3,k), directions (k,3))
         by_body = {}
-        for i, s in enumerate(model.sensors):
-            b = layout.floor_body[s.floor]
-            off = layout.floor_offset_m[s.floor]
-            p = np.array([*(s.position_m - model.floors[s.floor].com_m), 0.0]) + off
-            by_body.setdefault(b, []).append((i, p, s.direction))
+        ns = len(model.sensors)
+        for c in range(layout.n_copies):
+            for i, s in enumerate(model.sensors):
+                b = layout.body_of(c, s.floor)
+                p = np.array([*(s.position_m - model.floors[s.floor].com_m), 0.0]) + layout.floor_offset_m[s.floor]
+                by_body.setdefault(b, []).append((c * ns + i, p, s.direction))
         for b, items in by_body.items():
             self.groups.append((layout.bodies[b], np.array([i for i, _, _ in items]),
                                 np.array([p for _, p, _ in items]).T, np.array([d for _, _, d in items])))
-        self.n = len(model.sensors)
+        self.n = ns * layout.n_copies
         self.DeclareVectorOutputPort("sensor_accelerations", self.n, self._calc)
 
     def _calc(self, context, out):

@@ -102,19 +102,20 @@ def ground_source(builder: DiagramBuilder, excitation: Excitation):
     return src
 
 
-def set_initial_conditions(building: IsolatedBuilding, context, excitation: Excitation):
-    """Write the excitation's initial state into the root ``context``."""
+def set_initial_conditions(building: IsolatedBuilding, context, excitations):
+    """Write the initial state of each copy's excitation into the root ``context``."""
     plant, layout = building.plant, building.layout
     pc = plant.GetMyMutableContextFromRoot(context)
     q = np.zeros(layout.nq)
     v = np.zeros(layout.nv)
-    for dofs in layout.body_dofs:
+    for b, dofs in enumerate(layout.body_dofs):
+        ex = excitations[b // layout.bodies_per_copy]
         for j, name in enumerate(("x", "y")):
             if name in dofs:
-                if excitation.kind == "release":
-                    q[dofs[name][0]] = excitation.initial_displacement_m * excitation.direction[j]
-                elif excitation.kind == "impulse":
-                    v[dofs[name][1]] = excitation.initial_velocity_m_s[j]
+                if ex.kind == "release":
+                    q[dofs[name][0]] = ex.initial_displacement_m * ex.direction[j]
+                elif ex.kind == "impulse":
+                    v[dofs[name][1]] = ex.initial_velocity_m_s[j]
     plant.SetPositions(pc, q)
     plant.SetVelocities(pc, v)
     x = np.concatenate([q, v])
@@ -124,38 +125,86 @@ def set_initial_conditions(building: IsolatedBuilding, context, excitation: Exci
             bank.set_equilibrium(bank.GetMyMutableContextFromRoot(context), plant, pc)
 
 
+class PlanarSensorMap:
+    """Vectorised accelerometers for floors that move in the plan only (x, y, rz):
+
+        a_P = a_O + θ̈·ẑ×r' − θ̇²·r' + a_g,   read along d' = R(θ)·d,   r' = R(θ)·r,
+
+    the same quantity drakeiso.sensors.SensorSystem computes through the plant."""
+
+    def __init__(self, layout, model):
+        rows = []
+        for c in range(layout.n_copies):
+            for s in model.sensors:
+                b = layout.body_of(c, s.floor)
+                dofs = layout.body_dofs[b]
+                r = s.position_m - model.floors[s.floor].com_m + layout.floor_offset_m[s.floor][:2]
+                rows.append([dofs.get(k, (-1, -1)) for k in ("x", "y", "rz")] + [r, s.direction])
+        self.ok = all(not ({"z", "rx", "ry"} & set(layout.body_dofs[b])) for b in range(len(layout.bodies)))
+        self.qi = np.array([[r[k][0] for k in range(3)] for r in rows])
+        self.vi = np.array([[r[k][1] for k in range(3)] for r in rows])
+        self.r = np.array([r[3] for r in rows])
+        self.d = np.array([r[4] for r in rows])
+
+    def __call__(self, q, v, vdot, ag):
+        """q (T, nq), v, vdot (T, nv), ag (T, 3) -> (T, n_sensors) m/s²."""
+        def take(a, idx):
+            return np.where(idx >= 0, np.take(a, np.maximum(idx, 0), axis=1), 0.0)
+        th, w, al = take(q, self.qi[:, 2]), take(v, self.vi[:, 2]), take(vdot, self.vi[:, 2])
+        c, s = np.cos(th), np.sin(th)
+        rx = c * self.r[:, 0] - s * self.r[:, 1]
+        ry = s * self.r[:, 0] + c * self.r[:, 1]
+        ax = take(vdot, self.vi[:, 0]) - al * ry - w ** 2 * rx + ag[:, 0:1]
+        ay = take(vdot, self.vi[:, 1]) + al * rx - w ** 2 * ry + ag[:, 1:2]
+        dx = c * self.d[:, 0] - s * self.d[:, 1]
+        dy = s * self.d[:, 0] + c * self.d[:, 1]
+        return ax * dx + ay * dy + ag[:, 2:3] * self.d[:, 2]
+
+
 class Runner:
-    """A reusable simulator of one building under one excitation kind.
+    """A reusable simulator of one building (or a batch of copies) under one excitation
+    kind.  Build once, then ``run`` many times: identification changes parameters in the
+    context between runs (bank ``set_params``, stiffness ``set_lambdas``) and the
+    excitations' amplitudes in ``excitations``."""
 
-    Build once, then ``run`` many times (identification changes parameters in the context
-    between runs through ``building``'s numeric parameters)."""
-
-    def __init__(self, model: BuildingModel | IsolatedBuilding, excitation: Excitation,
-                 config: SimulatorConfig = DEFAULT_CONFIG):
+    def __init__(self, model: BuildingModel | IsolatedBuilding, excitation, config: SimulatorConfig = DEFAULT_CONFIG):
         self.building = model if isinstance(model, IsolatedBuilding) else MakeIsolatedBuildingDiagram(model)
+        n = self.building.layout.n_copies
+        self.excitations = list(excitation) if isinstance(excitation, (list, tuple)) else [excitation] * n
+        if len(self.excitations) != n:
+            raise ValueError(f"{len(self.excitations)} excitations for {n} copies")
         builder = DiagramBuilder()
         sys = builder.AddSystem(self.building.diagram)
-        src = ground_source(builder, excitation)
+        src = ground_source(builder, self.excitations[0])
         builder.Connect(src.get_output_port(), sys.GetInputPort("ground_acceleration"))
         self.root = builder.Build()
         self.sys = sys
-        self.excitation = excitation
+        self.src = src
         self.config = config
         self.simulator = Simulator(self.root)
         ApplySimulatorConfig(config, self.simulator)
         self.context = self.simulator.get_mutable_context()
         self.context.SetAccuracy(config.accuracy)
+        self.planar = PlanarSensorMap(self.building.layout, self.building.model)
+
+    @property
+    def excitation(self):
+        return self.excitations[0]
+
+    @excitation.setter
+    def excitation(self, ex):
+        self.excitations = [ex] * len(self.excitations)
 
     def subcontext(self, system):
         return system.GetMyMutableContextFromRoot(self.context)
 
     def run(self, duration_s: float, output_dt_s: float = 0.005, energy: bool = True) -> SimulationResult:
-        b = self.building
+        """Integrate from the excitations' initial state; ``energy=False`` samples only the
+        sensors and states (faster)."""
         ctx = self.context
         ctx.SetTime(0.0)
-        x0 = ctx.get_continuous_state_vector().CopyToVector()
-        ctx.SetContinuousState(np.zeros_like(x0))
-        set_initial_conditions(b, ctx, self.excitation)
+        ctx.SetContinuousState(np.zeros(ctx.num_continuous_states()))
+        set_initial_conditions(self.building, ctx, self.excitations)
         integ = self.simulator.get_mutable_integrator()
         self.simulator.Initialize()
         integ.StartDenseIntegration()
@@ -170,18 +219,17 @@ class Runner:
         b = self.building
         eval_ctx = self.root.CreateDefaultContext()
         eval_ctx.SetAccuracy(self.config.accuracy)
-        params = self.context.get_parameters()
-        eval_ctx.get_mutable_parameters().SetFrom(params)
+        eval_ctx.get_mutable_parameters().SetFrom(self.context.get_parameters())
         dctx = self.sys.GetMyMutableContextFromRoot(eval_ctx)
         pc = b.plant.GetMyMutableContextFromRoot(eval_ctx)
         sens_port = self.sys.GetOutputPort("sensor_accelerations")
-        state_port = self.sys.GetOutputPort("plant_state")
-        src = self.root.GetSubsystemByName("ground_motion")
-        ag_port = src.get_output_port()
-        sctx = src.GetMyContextFromRoot(eval_ctx)
-        n = len(times)
+        acc_port = self.sys.GetOutputPort("generalized_acceleration")
+        sctx = self.src.GetMyContextFromRoot(eval_ctx)
+        n, nq, nv = len(times), b.layout.nq, b.layout.nv
+        X = traj.vector_values(np.minimum(times, traj.end_time()).tolist()).T
+        states = np.zeros((n, nq + nv))
+        vdot = np.zeros((n, nv))
         sens = np.zeros((n, b.sensors.n))
-        states = np.zeros((n, b.layout.nq + b.layout.nv))
         ag = np.zeros((n, 3))
         bd = {k: np.zeros((n, bank.nb, 2)) for k, bank in b.banks.items()}
         bf = {k: np.zeros((n, bank.nb, 2)) for k, bank in b.banks.items()}
@@ -191,27 +239,30 @@ class Runner:
             en[f"{k}_dissipated"] = np.zeros(n)
         for i, t in enumerate(times):
             eval_ctx.SetTime(t)
-            eval_ctx.SetContinuousState(traj.value(min(t, traj.end_time())).ravel())
-            sens[i] = sens_port.Eval(dctx)
-            states[i] = state_port.Eval(dctx)
-            ag[i] = ag_port.Eval(sctx)
+            eval_ctx.SetContinuousState(X[i])
+            states[i] = b.plant.GetPositionsAndVelocities(pc)
+            ag[i] = self.src.get_output_port().Eval(sctx)
+            if self.planar.ok:
+                vdot[i] = acc_port.Eval(dctx)
+            else:
+                sens[i] = sens_port.Eval(dctx)
+            if not energy:
+                continue
             for k, bank in b.banks.items():
                 bctx = bank.GetMyContextFromRoot(eval_ctx)
                 bd[k][i] = bank.GetOutputPort("deformation").Eval(bctx).reshape(-1, 2)
                 bf[k][i] = bank.GetOutputPort("force").Eval(bctx).reshape(-1, 2)
-                if energy:
-                    en["bearing_stored"][i] += bank.GetOutputPort("stored_energy").Eval(bctx)[0]
-                    en[f"{k}_dissipated"][i] = bank.dissipated_energy(
-                        bctx.get_continuous_state_vector().CopyToVector())
-            if energy:
-                en["kinetic"][i] = b.plant.CalcKineticEnergy(pc)
-                en["potential"][i] = b.plant.CalcPotentialEnergy(pc)
-                if b.stiffness is not None:
-                    sc = b.stiffness.GetMyContextFromRoot(eval_ctx)
-                    en["stiffness_stored"][i] = b.stiffness.GetOutputPort("stored_energy").Eval(sc)[0]
-                    en["superstructure_damping"][i] = sc.get_continuous_state_vector()[0]
-                mc = b.energy_meter.GetMyContextFromRoot(eval_ctx)
-                en["input_ground"][i] = mc.get_continuous_state_vector()[0]
+                en["bearing_stored"][i] += bank.GetOutputPort("stored_energy").Eval(bctx)[0]
+                en[f"{k}_dissipated"][i] = bank.dissipated_energy(bctx.get_continuous_state_vector().CopyToVector())
+            en["kinetic"][i] = b.plant.CalcKineticEnergy(pc)
+            en["potential"][i] = b.plant.CalcPotentialEnergy(pc)
+            if b.stiffness is not None:
+                sc = b.stiffness.GetMyContextFromRoot(eval_ctx)
+                en["stiffness_stored"][i] = b.stiffness.GetOutputPort("stored_energy").Eval(sc)[0]
+                en["superstructure_damping"][i] = sc.get_continuous_state_vector()[0]
+            en["input_ground"][i] = b.energy_meter.GetMyContextFromRoot(eval_ctx).get_continuous_state_vector()[0]
+        if self.planar.ok:
+            sens = self.planar(states[:, :nq], states[:, nq:], vdot, ag)
         if energy:
             stored = en["kinetic"] + en["potential"] + en["stiffness_stored"] + en["bearing_stored"]
             dissipated = en["superstructure_damping"] + sum(en[f"{k}_dissipated"] for k in b.banks)
@@ -219,7 +270,10 @@ class Runner:
             en["mechanical"] = stored
             en["input_total"] = stored[0] + en["input_ground"]
             en["balance_residual"] = stored + dissipated - en["input_total"]
-        return SimulationResult(times, b.model.sensor_names(), sens, states,
+        names = b.model.sensor_names()
+        if b.layout.n_copies > 1:
+            names = [f"c{c}_{nm}" for c in range(b.layout.n_copies) for nm in names]
+        return SimulationResult(times, names, sens, states,
                                 {k: bank.names for k, bank in b.banks.items()}, bd, bf, en, ag,
                                 steps, nderiv)
 

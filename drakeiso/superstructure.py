@@ -38,9 +38,15 @@ class PlantLayout:
     body_dofs: list  # per body: {dof: (q_index, v_index)}
     floor_body: list  # floor -> body index
     floor_offset_m: np.ndarray  # (nfloors, 3) floor CM relative to its body frame at rest
-    cond_q: np.ndarray  # q index of each condensed DOF (floor-major), flexible models only
+    cond_q: np.ndarray  # q index of each condensed DOF (copy-major, floor-major), flexible only
     cond_v: np.ndarray
     base: BaseKinematics
+    n_copies: int = 1
+    bodies_per_copy: int = 1
+
+    def body_of(self, copy: int, floor: int) -> int:
+        """Index (into ``bodies``) of the body carrying ``floor`` in ``copy``."""
+        return copy * self.bodies_per_copy + self.floor_body[floor]
 
     @property
     def nq(self):
@@ -75,8 +81,11 @@ def _rigid_lump(model: BuildingModel):
 
 
 def add_building_to_plant(plant: MultibodyPlant, model: BuildingModel,
-                          base_extra_dofs=()) -> PlantLayout:
-    """Add the floor bodies and joints of ``model`` to ``plant`` and finalize it."""
+                          base_extra_dofs=(), copies: int = 1) -> PlantLayout:
+    """Add the floor bodies and joints of ``model`` to ``plant`` and finalize it.
+
+    ``copies`` > 1 adds that many independent copies of the building (names prefixed
+    ``c<i>_``) to one plant: a batch whose members share the integrator but nothing else."""
     if model.rigid:
         M, c, I, offsets = _rigid_lump(model)
         specs = [("superstructure", M, c, I)]
@@ -88,38 +97,46 @@ def add_building_to_plant(plant: MultibodyPlant, model: BuildingModel,
             specs.append((f.name, f.mass_kg, np.array([*f.com_m, f.elevation_m]), I))
         floor_body = list(range(len(model.floors)))
         offsets = np.zeros((len(model.floors), 3))
-    bodies, dof_names = [], []
-    for b, (name, mass, com, I) in enumerate(specs):
-        body = plant.AddRigidBody(name, SpatialInertia(mass, np.zeros(3),
-                                                       UnitInertia(*(np.array([I.get_moments()[k] for k in range(3)]) / mass),
-                                                                   *(np.array(I.get_products()) / mass))))
-        dofs = [d for d in _CHAIN_ORDER if d in model.dofs or (b == 0 and d in base_extra_dofs)]
-        parent = plant.AddFrame(FixedOffsetFrame(f"{name}_rest", plant.world_frame(), RigidTransform(com)))
-        for j, d in enumerate(dofs):
-            child = body if j == len(dofs) - 1 else plant.AddRigidBody(f"{name}_{d}_link", SpatialInertia.Zero())
-            Joint = PrismaticJoint if d in ("x", "y", "z") else RevoluteJoint
-            plant.AddJoint(Joint(f"{name}_{d}", parent, child.body_frame(), _AXES[d]))
-            parent = child.body_frame()
-        bodies.append(body)
-        dof_names.append(dofs)
+    bodies, dof_names, names = [], [], []
+    for cpy in range(copies):
+        prefix = f"c{cpy}_" if copies > 1 else ""
+        for b, (name, mass, com, I) in enumerate(specs):
+            name = prefix + name
+            moments, products = np.array(I.get_moments()), np.array(I.get_products())
+            body = plant.AddRigidBody(name, SpatialInertia(mass, np.zeros(3),
+                                                           UnitInertia(*(moments / mass), *(products / mass))))
+            dofs = [d for d in _CHAIN_ORDER if d in model.dofs or (b == 0 and d in base_extra_dofs)]
+            parent = plant.AddFrame(FixedOffsetFrame(f"{name}_rest", plant.world_frame(), RigidTransform(com)))
+            for j, d in enumerate(dofs):
+                child = body if j == len(dofs) - 1 else plant.AddRigidBody(f"{name}_{d}_link", SpatialInertia.Zero())
+                Joint = PrismaticJoint if d in ("x", "y", "z") else RevoluteJoint
+                plant.AddJoint(Joint(f"{name}_{d}", parent, child.body_frame(), _AXES[d]))
+                parent = child.body_frame()
+            bodies.append(body)
+            dof_names.append(dofs)
+            names.append(name)
     plant.Finalize()
     body_dofs = []
-    for body, dofs, (name, *_r) in zip(bodies, dof_names, specs):
+    for dofs, name in zip(dof_names, names):
         entry = {}
         for d in dofs:
             jt = plant.GetJointByName(f"{name}_{d}")
             entry[d] = (jt.position_start(), jt.velocity_start())
         body_dofs.append(entry)
+    nbc = len(specs)
     if model.rigid:
         cond_q = cond_v = np.zeros(0, int)
     else:
-        cond_q = np.array([body_dofs[i][d][0] for i in range(len(model.floors)) for d in model.dofs])
-        cond_v = np.array([body_dofs[i][d][1] for i in range(len(model.floors)) for d in model.dofs])
-    base = BaseKinematics(plant.num_positions(), plant.num_velocities(),
-                          {d: qv[0] for d, qv in body_dofs[0].items()},
-                          {d: qv[1] for d, qv in body_dofs[0].items()})
-    return PlantLayout(plant, bodies, np.array([s[1] for s in specs]), np.array([s[2] for s in specs]),
-                       body_dofs, floor_body, offsets, cond_q, cond_v, base)
+        sel = [(cpy * nbc + i, d) for cpy in range(copies) for i in range(len(model.floors)) for d in model.dofs]
+        cond_q = np.array([body_dofs[b][d][0] for b, d in sel])
+        cond_v = np.array([body_dofs[b][d][1] for b, d in sel])
+    bases = [({d: qv[0] for d, qv in body_dofs[cpy * nbc].items()},
+              {d: qv[1] for d, qv in body_dofs[cpy * nbc].items()}) for cpy in range(copies)]
+    base = BaseKinematics(plant.num_positions(), plant.num_velocities(), bases[0][0], bases[0][1],
+                          bases if copies > 1 else [])
+    return PlantLayout(plant, bodies, np.array([s[1] for s in specs] * copies),
+                       np.array([s[2] for s in specs] * copies), body_dofs, floor_body, offsets,
+                       cond_q, cond_v, base, copies, nbc)
 
 
 class CondensedStiffness(LeafSystem):
@@ -127,7 +144,8 @@ class CondensedStiffness(LeafSystem):
 
         τ = −λk·K·u − a·K·u̇,   a = λc·λk·λk (``table4``) or λc·λk (``eq7``),
 
-    with u = q and u̇ = v at the condensed DOFs.  Numeric parameter [λk, λc].
+    with u = q and u̇ = v at the condensed DOFs.  Numeric parameter [λk, λc] (one pair per
+    copy of a batch).
     Outputs ``generalized_force`` (nv) and ``stored_energy`` ½λk uᵀKu (J); continuous state:
     the dissipated energy ∫ a u̇ᵀKu̇ dt (J)."""
 
@@ -138,8 +156,9 @@ class CondensedStiffness(LeafSystem):
         self.nq, self.nv = layout.nq, layout.nv
         self.iq, self.iv = layout.cond_q, layout.cond_v
         self.table4 = damping_convention == "table4"
+        self.copies = layout.n_copies
         self._state = self.DeclareVectorInputPort("plant_state", self.nq + self.nv)
-        self._p = self.DeclareNumericParameter(BasicVector([lambda_k, lambda_c]))
+        self._p = self.DeclareNumericParameter(BasicVector(np.tile([lambda_k, lambda_c], self.copies)))
         self.DeclareContinuousState(1)
         self._cache = self.DeclareCacheEntry(
             "stiffness_evaluation", ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc),
@@ -153,18 +172,23 @@ class CondensedStiffness(LeafSystem):
     def damping_coefficient(self, lk, lc):
         return lc * lk * (lk if self.table4 else 1.0)
 
-    def set_lambdas(self, context, lambda_k, lambda_c):
-        context.get_mutable_numeric_parameter(self._p).SetFromVector([lambda_k, lambda_c])
+    def set_lambdas(self, context, lambda_k, lambda_c, copy=None):
+        """Set [λk, λc] of one copy (None: all copies)."""
+        p = np.array(context.get_numeric_parameter(self._p).get_value()).reshape(self.copies, 2)
+        p[slice(None) if copy is None else copy] = [lambda_k, lambda_c]
+        context.get_mutable_numeric_parameter(self._p).SetFromVector(p.ravel())
 
     def _calc(self, context, value):
         x = self._state.Eval(context)
-        lk, lc = context.get_numeric_parameter(self._p).get_value()
-        u, ud = x[self.iq], x[self.nq + self.iv]
-        Ku, Kud = self.K @ u, self.K @ ud
+        p = np.asarray(context.get_numeric_parameter(self._p).get_value()).reshape(self.copies, 2)
+        lk, lc = p[:, 0:1], p[:, 1:2]
+        U = x[self.iq].reshape(self.copies, -1)
+        Ud = x[self.nq + self.iv].reshape(self.copies, -1)
+        KU, KUd = U @ self.K, Ud @ self.K  # K symmetric
         a = self.damping_coefficient(lk, lc)
         tau = np.zeros(self.nv)
-        tau[self.iv] = -(lk * Ku + a * Kud)
-        value.set_value((tau, 0.5 * lk * float(u @ Ku), a * float(ud @ Kud)))
+        tau[self.iv] = -(lk * KU + a * KUd).ravel()
+        value.set_value((tau, 0.5 * float(np.sum(lk * U * KU)), float(np.sum(a * Ud * KUd))))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         derivatives.get_mutable_vector().SetAtIndex(0, self._cache.Eval(context)[2])

@@ -13,7 +13,7 @@ from drakeiso.simulate import Excitation, Runner
 
 from conftest import accurate_config
 
-MASS = 1.0e5
+MASS = 1.0  # kg, unit-scaled (see test_sdof.test_step_count_does_not_depend_on_unit_scale)
 F_ISO = 0.5
 K = MASS * (2 * np.pi * F_ISO) ** 2
 F_FRIC = K * 0.005  # F/k = 5 mm
@@ -22,7 +22,7 @@ U0 = 0.1023  # peaks 0.1023, −0.0923, ..., +0.0123 (n = 9), then sticks at −
 FRICTION_YAML = """
 name: coulomb-sdof
 floors:
-  - {{name: base, mass_kg: {m}, rotational_inertia_kg_m2: 2.0e6}}
+  - {{name: base, mass_kg: {m}, rotational_inertia_kg_m2: 20.0}}
 superstructure: {{model: flexible, dofs: [x]}}
 isolation:
   bearings:

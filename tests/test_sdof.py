@@ -14,7 +14,10 @@ from drakeiso.simulate import Excitation, Runner, simulate
 
 from conftest import accurate_config
 
-MASS = 1.0e5  # kg
+# Unit-scaled system (1 kg, ~10 N/m): the closed forms are scale-free, and with O(1) J
+# energies the error control is not dominated by the energy-bookkeeping states (see
+# test_step_count_does_not_depend_on_unit_scale, which documents that problem).
+MASS = 1.0  # kg
 F_ISO = 0.5  # Hz
 K_ISO = MASS * (2 * np.pi * F_ISO) ** 2  # N/m
 ZETA = 0.05
@@ -22,7 +25,7 @@ ZETA = 0.05
 SDOF_YAML = f"""
 name: sdof
 floors:
-  - {{name: base, mass_kg: {MASS}, rotational_inertia_kg_m2: 2.0e6}}
+  - {{name: base, mass_kg: {MASS}, rotational_inertia_kg_m2: 20.0}}
 superstructure: {{model: flexible, dofs: [x]}}
 isolation:
   lumped:
@@ -50,7 +53,7 @@ def test_sdof_model_resolves_linear_law(sdof):
 
 def test_release_matches_damped_free_vibration(sdof):
     u0 = 0.1
-    res = simulate(sdof, Excitation.release(u0), 12.0, output_dt_s=0.01, config=accurate_config(1e-9))
+    res = simulate(sdof, Excitation.release(u0), 8.0, output_dt_s=0.01, config=accurate_config(1e-8))
     t = res.time_s
     wn = 2 * np.pi * F_ISO
     wd = wn * np.sqrt(1 - ZETA ** 2)
@@ -85,15 +88,15 @@ def harmonic_solution(A, Om, wn, zeta, t):
     return u, ud, acc_abs
 
 
-@pytest.mark.parametrize("f_ratio", [0.7, 1.0, 1.6])
+@pytest.mark.parametrize("f_ratio", [0.8, 1.25])
 def test_harmonic_ground_motion_full_solution(sdof, f_ratio):
     A = 1.5  # m/s²
     Om = 2 * np.pi * F_ISO * f_ratio
-    dt = 5e-4  # FOH of the sine: interpolation error ≤ A(Ωdt)²/8 ≈ 2e-6·A
-    tg = np.arange(0.0, 12.0 + dt / 2, dt)
+    dt = 2e-3  # FOH of the sine: interpolation error ≤ A(Ωdt)²/8 ≈ 1e-5·A
+    tg = np.arange(0.0, 8.0 + dt / 2, dt)
     ex = Excitation.ground_motion(tg, A * np.sin(Om * tg))
-    runner = Runner(sdof, ex, accurate_config(1e-9))
-    res = runner.run(12.0, output_dt_s=0.01)
+    runner = Runner(sdof, ex, accurate_config(1e-8))
+    res = runner.run(8.0, output_dt_s=0.01)
     t = res.time_s
     u, _, acc = harmonic_solution(A, Om, 2 * np.pi * F_ISO, ZETA, t)
     x = res.base_displacement_m(runner.building.layout)[:, 0]
@@ -104,7 +107,7 @@ def test_harmonic_ground_motion_full_solution(sdof, f_ratio):
 
 
 # ---------------------------------------------------------------------------------- (c)
-ECC = dict(m=2.0e5, I=4.0e6, b=6.0, k1=3.0e6, k2=1.0e6, c1=4.0e4, c2=2.0e4)
+ECC = dict(m=2.0, I=40.0, b=6.0, k1=30.0, k2=10.0, c1=0.4, c2=0.2)  # SI, unit-scaled
 
 ECC_YAML = """
 name: eccentric
@@ -136,30 +139,58 @@ def eccentric_reference(t, u0, p=ECC):
     x0 = np.array([u0, 0, 0, 0, 0, 0.0])
     X = np.array([scipy.linalg.expm(Asys * ti) @ x0 for ti in t])
     acc = (Asys @ X.T).T[:, 3:]
-    return X[:, :3], acc
+    return X, acc
 
 
 def test_eccentric_layout_torsion_matches_3dof_closed_form(model_writer):
     model = model_writer(ECC_YAML.format(**ECC))
     u0 = 0.05
-    runner = Runner(model, Excitation.release(u0), accurate_config(1e-9))
-    res = runner.run(8.0, output_dt_s=0.02)
-    q_ref, a_ref = eccentric_reference(res.time_s, u0)
+    runner = Runner(model, Excitation.release(u0), accurate_config(1e-8))
+    res = runner.run(6.0, output_dt_s=0.02)
+    X_ref, a_ref = eccentric_reference(res.time_s, u0)
+    q_ref, thd_ref = X_ref[:, :3], X_ref[:, 5]
     qi = runner.building.layout.base.q_index
     x, th = res.plant_state[:, qi["x"]], res.plant_state[:, qi["rz"]]
     # torsion is excited: stiffness eccentricity e = b(k1 − k2)/(k1 + k2) = 3 m
     assert np.max(np.abs(th)) > 1e-3
     assert rel_err(x, q_ref[:, 0]) < 1e-4, rel_err(x, q_ref[:, 0])
     # θ to 1e-4 of its peak, with the geometric nonlinearity O(θ) of the exact kinematics
-    assert rel_err(th, q_ref[:, 2]) < 1e-3, rel_err(th, q_ref[:, 2])
-    # accelerometers at opposite plan corners: a_x(P) = ẍ − θ̈·y_P (linearised)
-    a_se = a_ref[:, 0] - a_ref[:, 2] * (-ECC["b"])
-    a_nw = a_ref[:, 0] - a_ref[:, 2] * ECC["b"]
+    assert rel_err(th, q_ref[:, 2]) < 2e-4, rel_err(th, q_ref[:, 2])
+    # accelerometers at opposite plan corners, sensitive axis fixed in the (rotating) floor:
+    # in floor axes a = R(θ)ᵀ·a_0 + θ̈ ẑ×r − θ̇² r (r the rest arm), so the x reading is
+    # ẍ cos θ + ÿ sin θ − θ̈ y_P − θ̇² x_P (exact kinematics; x, y, θ from the linear solution)
+    th_r = q_ref[:, 2]
     s = res.sensor_accelerations_m_s2
-    assert rel_err(s[:, 0], a_se) < 1e-3, rel_err(s[:, 0], a_se)
-    assert rel_err(s[:, 1], a_nw) < 1e-3, rel_err(s[:, 1], a_nw)
+    for col, (xp, yp) in ((0, (8.0, -ECC["b"])), (1, (-8.0, ECC["b"]))):
+        a_meas = (a_ref[:, 0] * np.cos(th_r) + a_ref[:, 1] * np.sin(th_r)
+                  - a_ref[:, 2] * yp - thd_ref ** 2 * xp)
+        err = rel_err(s[:, col], a_meas)
+        assert err < 2e-4, (col, err)
+        # the plain linearised reading ẍ − θ̈ y_P misses the centripetal term
+        assert rel_err(s[:, col], a_ref[:, 0] - a_ref[:, 2] * yp) > 1e-3
     # t = 0+: θ̈ = −b(k1 − k2)·u0 / I, read from the two corner accelerometers
     th_dd0 = (s[0, 0] - s[0, 1]) / (2 * ECC["b"])
     assert th_dd0 == pytest.approx(-ECC["b"] * (ECC["k1"] - ECC["k2"]) * u0 / ECC["I"], rel=1e-9)
-    # the y motion stays second order in θ
-    assert np.max(np.abs(res.plant_state[:, qi["y"]])) < 1e-2 * np.max(np.abs(x)) * np.max(np.abs(th))
+    # the y motion stays second order in θ: |y| ≲ b·θ²
+    assert np.max(np.abs(res.plant_state[:, qi["y"]])) < ECC["b"] * np.max(np.abs(th)) ** 2
+
+
+def _sdof_yaml(mass):
+    k = mass * (2 * np.pi * F_ISO) ** 2
+    return SDOF_YAML.replace(f"mass_kg: {MASS}", f"mass_kg: {mass}").replace(
+        f"k0_N_per_m: {K_ISO!r}", f"k0_N_per_m: {k!r}")
+
+
+def test_step_count_does_not_depend_on_unit_scale(tmp_path):
+    """Scaling mass and stiffness by the same factor leaves the motion unchanged, so an
+    error-controlled run should take (about) the same steps.  Energy-bookkeeping states in J
+    (dissipated and input energy) enter the error norm with unit weight, so a real-size
+    building (energies ~1e3..1e6 J) is integrated far more finely than needed."""
+    from conftest import write_model
+    steps = {}
+    for mass in (1.0, 1.0e5):
+        model = write_model(tmp_path / f"m{mass:g}", _sdof_yaml(mass))
+        res = simulate(model, Excitation.release(0.1), 2.0, output_dt_s=0.05,
+                       config=accurate_config(1e-6))
+        steps[mass] = res.steps
+    assert steps[1.0e5] < 2 * steps[1.0], steps

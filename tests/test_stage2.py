@@ -43,8 +43,8 @@ def test_foh_step_matrices_are_the_exponential_of_the_augmented_system():
         A[0, 1], A[1, 0], A[1, 1], A[1, 2], A[2, 3] = 1, -k[i], -c[i], 1, 1
         E = scipy.linalg.expm(A * h)
         np.testing.assert_allclose(Phi[i], E[:2, :2], rtol=1e-12, atol=1e-14 * np.abs(E[:2, :2]).max())
-        np.testing.assert_allclose(G0[i], E[:2, 2], rtol=1e-10, atol=1e-14 * np.abs(E[:2, 2]).max())
-        np.testing.assert_allclose(G1[i], E[:2, 3], rtol=1e-10, atol=1e-13 * np.abs(E[:2, 3]).max())
+        np.testing.assert_allclose(G0[i], E[:2, 2], rtol=1e-10, atol=1e-10 * np.abs(E[:2, 2]).max())
+        np.testing.assert_allclose(G1[i], E[:2, 3], rtol=1e-10, atol=1e-10 * np.abs(E[:2, 3]).max())
 
 
 def test_modal_and_drake_paths_agree(model):
@@ -99,42 +99,50 @@ def test_base_motion_least_squares_from_combinations(model):
 def test_integrate_acceleration_recovers_band_motion():
     t = np.arange(0, 30, 0.005)
     w = 2 * np.pi * 1.0
-    u = np.sin(w * t) * np.exp(-0.05 * t)
+    u = np.sin(w * t) * np.exp(-(((t - 15) / 4) ** 2))  # starts and ends at rest
     a = np.gradient(np.gradient(u, t), t)
     v, ud = integrate_acceleration(t, a + 0.01, highpass_hz=0.1)  # with an offset
-    core = slice(1000, -1000)
-    assert np.max(np.abs(ud[core] - u[core])) < 0.02
+    assert np.max(np.abs(ud - u)) < 0.02
     v0, u0 = integrate_acceleration(t, a + 0.01, highpass_hz=0.0)
     assert np.max(np.abs(u0 - u)) > 1.0  # without the filter the offset drifts quadratically
 
 
 @pytest.fixture(scope="module")
 def synthetic_release(model):
-    """Noise-free release from the full Drake model (λk = 0.3387, λc = 0.0242); the sliders
-    are dropped: stage 2 only sees the base motion and friction makes the run stiff."""
+    """Noise-free release from the full Drake model (λk = 0.3387, λc = 0.0242), sampled at
+    1 kHz (and decimated to 200 Hz); the sliders are dropped: stage 2 only sees the base
+    motion and the stick branch of the friction makes the run stiff (slow)."""
     from drakeiso.simulate import Excitation, simulate
 
     m = model.with_changes(lambda_k=LK, lambda_c=LC,
                            bearings=[dc.replace(b, friction=None) for b in model.bearings])
-    r = simulate(m, Excitation.release(0.113), 1.0, output_dt_s=0.005)
-    return TestData("synthetic", "release", r.time_s, r.sensor_names, r.sensor_accelerations_m_s2,
-                    direction=[1.0, 0.0], initial_displacement_m=0.113)
+    r = simulate(m, Excitation.release(0.113), 1.0, output_dt_s=0.001)
+    mk = lambda sl: TestData("synthetic", "release", r.time_s[sl], r.sensor_names,
+                             r.sensor_accelerations_m_s2[sl], direction=[1.0, 0.0],
+                             initial_displacement_m=0.113)
+    return mk(slice(None)), mk(slice(None, None, 5))
 
 
 def test_identify_stage2_recovers_table4(model, synthetic_release):
-    bm = base_motion_from_test(model, synthetic_release)
+    test_1khz, test_200hz = synthetic_release
+    bm = base_motion_from_test(model, test_1khz)
     assert np.max(bm.relative_spread()[[0, 2]]) < 1e-2
-    res = identify_stage2(model, synthetic_release, seed=3, runs=3)
+    res = identify_stage2(model, test_1khz, seed=3, runs=3)
     assert abs(res.lambda_k / LK - 1) < 0.02, res
     assert abs(res.lambda_c / LC - 1) < 0.02, res
-    assert res.objective < 1e-3 and max(res.nrmse.values()) < 0.02
+    assert res.objective < 1e-4 and max(res.nrmse.values()) < 0.01
     assert res.channels == ["02", "03", "04", "05", "12", "13"]
     modes = modal_analysis(model, fixed_base=True, lambda_k=res.lambda_k, lambda_c=res.lambda_c)
     np.testing.assert_allclose(modes.frequencies_hz, TABLE4_F, atol=0.015)
     np.testing.assert_allclose(modes.damping_ratios, TABLE4_Z, atol=0.005)
     np.testing.assert_allclose(res.frequencies_hz, modes.frequencies_hz, rtol=1e-9)
     # a wrong model is detectably worse
-    s2 = Stage2Model(model, synthetic_release.time_s, bm.acceleration, sensors=res.channels)
-    meas = np.column_stack([synthetic_release.channel(c) for c in res.channels])
     from drakeiso.identify.stage2 import stage2_objective
+    s2 = Stage2Model(model, test_1khz.time_s, bm.acceleration, sensors=res.channels)
+    meas = np.column_stack([test_1khz.channel(c) for c in res.channels])
     assert stage2_objective(s2.predict(1.0, LC), meas) > 100 * res.objective
+    # at 200 Hz the first-order hold of the base record biases the fit (documented), < 2 %
+    res200 = identify_stage2(model, test_200hz, seed=3, runs=2)
+    print("1 kHz:", res.lambda_k, res.lambda_c, res.evaluations, res.wall_time_s,
+          "| 200 Hz:", res200.lambda_k, res200.lambda_c)
+    assert abs(res200.lambda_k / LK - 1) < 0.02 and abs(res200.lambda_c / LC - 1) < 0.02

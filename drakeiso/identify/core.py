@@ -100,8 +100,7 @@ def _init_worker(factory):
 
 
 def _eval_worker(values_list):
-    prob = _WORKER["problem"]
-    return [prob.objective_of(v) for v in values_list]
+    return _WORKER["problem"].objectives_of(values_list)
 
 
 class Evaluator:
@@ -130,7 +129,7 @@ class Evaluator:
 
     def __call__(self, values_list):
         if self.pool is None:
-            return [self.problem().objective_of(v) for v in values_list]
+            return self.problem().objectives_of(values_list)
         chunks = [values_list[i::self.workers] for i in range(self.workers)]
         futures = [self.pool.submit(_eval_worker, c) for c in chunks if c]
         parts = [f.result() for f in futures]
@@ -260,7 +259,7 @@ def run_identification(factory, params, opts, out_dir, resume=False, workers=Non
                        stop_after_generations=None, errors=True) -> IdentificationResult | None:
     """Full pipeline: search (checkpointed), standard errors, result.json.
 
-    ``factory()`` builds a problem with ``objective_of(values)``, ``predict(values)`` ->
+    ``factory()`` builds a problem with ``objectives_of(values_list)``, ``predict(values)`` ->
     {test: (n, nch)} and ``objective`` (an :class:`Objective`).  Returns None if stopped early."""
     from drakeiso.identify.params import unit_vector, values_of
 

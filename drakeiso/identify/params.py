@@ -64,8 +64,11 @@ class IdentifyOptions:
     """Seconds after the release left out of the objective."""
     weights: typing.Dict[str, float] = dc.field(default_factory=dict)
     """Channel weights (default 1)."""
+    step_s: float = 0.002
+    """Fixed RK3 step used during the search, s (batched candidates share the integrator,
+    so error control would step for the worst copy); 0: error-controlled RK3 at ``accuracy``."""
     accuracy: float = 1e-4
-    """Integrator accuracy used during the search."""
+    """Integrator accuracy when ``step_s`` is 0."""
     workers: int = 0
     """Parallel worker processes (0: all cores)."""
     superstructure: str = ""

@@ -72,22 +72,33 @@ def load_problem_inputs(model_path, dataset_path, spec_path, tests=None):
 
 
 class DiagramProblem:
-    """Predictions of the Drake diagram for parameter values, and their objective."""
+    """Predictions of the Drake diagram for parameter values, and their objective.
+
+    Candidates are simulated in batches: one diagram holds (candidates × tests) copies of
+    the building (drakeiso.diagram ``copies``), so one Python evaluation of each bearing
+    system serves them all; release and free-vibration tests share a batch, each
+    ground-motion test gets its own (its input differs)."""
 
     def __init__(self, model_path, dataset_path, spec_path, tests=None):
         self.model_path = Path(model_path)
         self.mspec, self.model, self.dataset, self.params, self.opts = load_problem_inputs(
             model_path, dataset_path, spec_path, tests)
-        cfg = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=self.opts.accuracy,
-                              max_step_size=0.01, publish_every_time_step=False)
-        self.runners = {}
-        for t in self.dataset.tests:
-            b = MakeIsolatedBuildingDiagram(self.model)
-            self.runners[t.name] = Runner(b, _excitation(t), cfg)
+        o = self.opts
+        self.config = (SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=o.step_s,
+                                       use_error_control=False, publish_every_time_step=False)
+                       if o.step_s > 0 else
+                       SimulatorConfig(integration_scheme="runge_kutta3", accuracy=o.accuracy,
+                                       max_step_size=0.01, publish_every_time_step=False))
+        self.groups = []
+        free = [t for t in self.dataset.tests if t.kind != "ground_motion"]
+        if free:
+            self.groups.append(free)
+        self.groups += [[t] for t in self.dataset.tests if t.kind == "ground_motion"]
+        self._runners = {}
         fs = self.dataset.tests[0].sample_rate_hz
         self.objective = Objective({t.name: self._measured(t) for t in self.dataset.tests}, fs,
                                    {t.name: self._channels(t) for t in self.dataset.tests},
-                                   self.opts.lowpass_hz, self.opts.skip_s, self.opts.weights)
+                                   o.lowpass_hz, o.skip_s, o.weights)
 
     def _channels(self, test):
         known = set(self.model.sensor_names())
@@ -97,6 +108,15 @@ class DiagramProblem:
         idx = [test.channel_names.index(c) for c in self._channels(test)]
         return test.accelerations_m_s2[:, idx]
 
+    def _runner(self, g: int, n_candidates: int) -> Runner:
+        key = (g, n_candidates)
+        if key not in self._runners:
+            tests = self.groups[g]
+            b = MakeIsolatedBuildingDiagram(self.model, copies=n_candidates * len(tests))
+            self._runners[key] = Runner(b, [_excitation(t) for _ in range(n_candidates) for t in tests],
+                                        self.config)
+        return self._runners[key]
+
     def model_for(self, values):
         """The resolved BuildingModel for parameter values (shared parameters only)."""
         spec = copy.deepcopy(self.mspec)
@@ -105,29 +125,68 @@ class DiagramProblem:
                 set_path(spec, p.path, float(v))
         return model_from_spec(spec, self.model_path)
 
-    def predict(self, values) -> dict:
-        model = self.model_for(values)
-        banks = _bank_specs(model)
-        u0 = {p.test: float(v) for p, v in zip(self.params, values) if p.path == TEST_U0_PATH}
-        out = {}
-        for t in self.dataset.tests:
-            r = self.runners[t.name]
+    def predict_many(self, values_list) -> list:
+        """Predictions {test: (n, n_channels)} for each candidate (raises InputError for an
+        invalid candidate)."""
+        models = [self.model_for(v) for v in values_list]
+        nc = len(values_list)
+        out = [dict() for _ in range(nc)]
+        ns = len(self.model.sensors)
+        names = self.model.sensor_names()
+        for g, tests in enumerate(self.groups):
+            r = self._runner(g, nc)
             b = r.building
+            nt = len(tests)
             for kind, bank in b.banks.items():
-                bank.set_params(r.subcontext(bank), np.array(banks[kind][2]))
+                rows = np.concatenate([np.tile(np.array(_bank_specs(m)[kind][2]), (nt, 1)) for m in models])
+                bank.set_params(r.subcontext(bank), rows)
             if b.stiffness is not None:
-                b.stiffness.set_lambdas(r.subcontext(b.stiffness), model.lambda_k, model.lambda_c)
-            if t.name in u0:
-                r.excitation = dc.replace(r.excitation, initial_displacement_m=u0[t.name])
-            res = r.run(float(t.time_s[-1] - t.time_s[0]), t.dt_s, energy=False)
-            names = res.sensor_names
-            out[t.name] = res.sensor_accelerations_m_s2[:, [names.index(c) for c in self._channels(t)]]
+                for ci, m in enumerate(models):
+                    for ti in range(nt):
+                        b.stiffness.set_lambdas(r.subcontext(b.stiffness), m.lambda_k, m.lambda_c, ci * nt + ti)
+            exc = []
+            for v in values_list:
+                u0 = {p.test: float(x) for p, x in zip(self.params, v) if p.path == TEST_U0_PATH}
+                for t in tests:
+                    e = _excitation(t)
+                    exc.append(dc.replace(e, initial_displacement_m=u0[t.name]) if t.name in u0 else e)
+            r.excitations = exc
+            duration = max(float(t.time_s[-1] - t.time_s[0]) for t in tests)
+            res = r.run(duration, tests[0].dt_s, energy=False)
+            for ci in range(nc):
+                for ti, t in enumerate(tests):
+                    c = ci * nt + ti
+                    cols = [c * ns + names.index(ch) for ch in self._channels(t)]
+                    out[ci][t.name] = res.sensor_accelerations_m_s2[: t.n_samples, cols]
         return out
 
+    def predict(self, values) -> dict:
+        return self.predict_many([values])[0]
+
+    def objectives_of(self, values_list) -> list:
+        """Objective of each candidate; invalid candidates get INFEASIBLE."""
+        valid = []
+        for i, v in enumerate(values_list):
+            try:
+                self.model_for(v)
+                valid.append(i)
+            except InputError:  # the candidate violates the model's constraints (e.g. k1 ≥ k0)
+                pass
+        J = [INFEASIBLE] * len(values_list)
+        if valid:
+            try:
+                preds = self.predict_many([values_list[i] for i in valid])
+            except RuntimeError:  # integrator failure of a wild candidate: evaluate one by one
+                preds = [None] * len(valid)
+                for k, i in enumerate(valid):
+                    try:
+                        preds[k] = self.predict(values_list[i])
+                    except RuntimeError:
+                        pass
+            for i, p in zip(valid, preds):
+                if p is not None:
+                    J[i] = self.objective.fit(p).objective
+        return J
+
     def objective_of(self, values) -> float:
-        try:
-            return self.objective.fit(self.predict(values)).objective
-        except InputError:  # the candidate violates the model's constraints (e.g. k1 ≥ k0)
-            return INFEASIBLE
-        except RuntimeError:  # integrator failure for a wild candidate
-            return INFEASIBLE
+        return self.objectives_of([values])[0]

@@ -155,9 +155,7 @@ def _modal_foh_filter(k, c, f, h, outputs=("acc",)):
     adjc[:, 1, 1] = -Phi[:, 0, 0]
     adjB = np.einsum("mij,mj->mi", adjc, B)
     w0 = -G1 * f[0][:, None]  # z_0 = 0
-    Phinv = _inv2(Phi)
-    wm1 = np.einsum("mij,mj->mi", Phinv, w0)
-    wm2 = np.einsum("mij,mj->mi", Phinv, wm1)
+    Pw0 = np.einsum("mij,mj->mi", Phi, w0)
     out = {}
     for name in outputs:
         if name == "disp":
@@ -172,12 +170,13 @@ def _modal_foh_filter(k, c, f, h, outputs=("acc",)):
         num = D[:, None] * den
         num[:, 1] += np.einsum("mi,mi->m", o, B)
         num[:, 2] += np.einsum("mi,mi->m", o, adjB)
-        ym1 = np.einsum("mi,mi->m", o, wm1)
-        ym2 = np.einsum("mi,mi->m", o, wm2)
+        # initial state of lfilter's transposed direct form II for the free response of w_0:
+        # y_0 = o·w_0, y_1 = o·Φ·w_0 (zero input)
+        y0 = np.einsum("mi,mi->m", o, w0)
+        zi = np.column_stack([y0, np.einsum("mi,mi->m", o, Pw0) + den[:, 1] * y0])
         y = np.empty_like(f)
         for m in range(nm):
-            zi = scipy.signal.lfiltic(num[m], den[m], [ym1[m], ym2[m]], [0.0, 0.0])
-            y[:, m] = scipy.signal.lfilter(num[m], den[m], f[:, m], zi=zi)[0]
+            y[:, m] = scipy.signal.lfilter(num[m], den[m], f[:, m], zi=zi[m])[0]
         out[name] = y
     return out
 
