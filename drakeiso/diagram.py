@@ -19,6 +19,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, MatrixGain
 
+from drakeiso.bearings.base import ENERGY_STATE_SCALE_J
 from drakeiso.bearings import (BoucWenBearings, FrictionBearings, HystereticBearings,
                                ViscousBearings, bouc_wen_params, friction_params, hysteretic_params)
 from drakeiso.bearings.fps import FPSBearings, fps_base_dofs, fps_params
@@ -28,7 +29,8 @@ from drakeiso.superstructure import CondensedStiffness, PlantLayout, add_buildin
 
 
 class EnergyMeter(LeafSystem):
-    """Accumulates the input energy of the ground motion, E_in = ∫ (G·a_g)·v dt (J)."""
+    """Accumulates the input energy of the ground motion, E_in = ∫ (G·a_g)·v dt (state scaled
+    by ENERGY_STATE_SCALE_J)."""
 
     def __init__(self, G: np.ndarray, nq: int):
         super().__init__()
@@ -39,7 +41,13 @@ class EnergyMeter(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         v = self._x.Eval(context)[self.nq:]
-        derivatives.get_mutable_vector().SetAtIndex(0, float((self.G @ self._ag.Eval(context)) @ v))
+        derivatives.get_mutable_vector().SetAtIndex(
+            0, float((self.G @ self._ag.Eval(context)) @ v) / ENERGY_STATE_SCALE_J)
+
+    @staticmethod
+    def input_energy(state_vector) -> float:
+        """Input energy (J) from this system's continuous state."""
+        return float(state_vector[0]) * ENERGY_STATE_SCALE_J
 
 
 @dc.dataclass

@@ -259,11 +259,13 @@ class Runner:
             if b.stiffness is not None:
                 sc = b.stiffness.GetMyContextFromRoot(eval_ctx)
                 en["stiffness_stored"][i] = b.stiffness.GetOutputPort("stored_energy").Eval(sc)[0]
-                en["superstructure_damping"][i] = sc.get_continuous_state_vector()[0]
-            en["input_ground"][i] = b.energy_meter.GetMyContextFromRoot(eval_ctx).get_continuous_state_vector()[0]
+                en["superstructure_damping"][i] = b.stiffness.dissipated_energy(sc.get_continuous_state_vector().CopyToVector())
+            en["input_ground"][i] = b.energy_meter.input_energy(
+                b.energy_meter.GetMyContextFromRoot(eval_ctx).get_continuous_state_vector().CopyToVector())
         if self.planar.ok:
             sens = self.planar(states[:, :nq], states[:, nq:], vdot, ag)
         if energy:
+            en["potential"] -= en["potential"][0]  # gravity potential relative to the start
             stored = en["kinetic"] + en["potential"] + en["stiffness_stored"] + en["bearing_stored"]
             dissipated = en["superstructure_damping"] + sum(en[f"{k}_dissipated"] for k in b.banks)
             en["dissipated_total"] = dissipated

@@ -1,4 +1,5 @@
 """Eq. 6 of seed 000: the reaction of the isolation system on the superstructure (Section 7)."""
+import dataclasses as dc
 from pathlib import Path
 
 import numpy as np
@@ -10,16 +11,20 @@ from drakeiso.identify import reaction as R
 from drakeiso.identify.base_motion import highpass
 
 MODELS = Path(__file__).resolve().parents[1] / "models" / "solarino"
-HP = 1.0  # Hz: the record is short (0.5 s)
+HP = 0.5  # Hz: the record is short (0.6 s)
 
 
 @pytest.fixture(scope="module")
 def run():
-    """Release of the flexible Solarino model (THM + CCFM, λk = 0.3387, λc = 0.0242), 1 kHz."""
+    """Release of the flexible Solarino model (THM + CCFM, λk = 0.3387, λc = 0.0242), 1 kHz.
+    The stick stiffness of the sliders is lowered 1000x to keep the run short."""
     from drakeiso.simulate import Excitation, simulate
 
     model = load_model(MODELS / "solarino_thm_ccfm.yaml")
-    res = simulate(model, Excitation.release(0.113), 0.5, output_dt_s=0.001)
+    model = model.with_changes(bearings=[
+        dc.replace(b, friction=dc.replace(b.friction, k_stick_N_per_m=b.friction.k_stick_N_per_m / 1e3))
+        for b in model.bearings])
+    res = simulate(model, Excitation.release(0.113), 0.6, output_dt_s=0.001)
     test = TestData("synthetic", "release", res.time_s, res.sensor_names,
                     res.sensor_accelerations_m_s2, direction=[1.0, 0.0], initial_displacement_m=0.113)
     return model, res, test

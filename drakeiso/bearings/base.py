@@ -10,7 +10,7 @@ eccentric layout produces torsion: M_z = Σ r'×f with r' = R(θ)·r).
 Ports: input ``plant_state``; outputs ``generalized_force`` (to the plant),
 ``deformation`` and ``force`` ([d_x, d_y] / [f_x, f_y] per bearing, m and N, force ON the
 base), ``stored_energy`` (J).  Continuous state: the subclass's internal states followed by
-the dissipated energy (J).  Numeric parameter: a (n_bearings × n_params) table, named by
+the dissipated energy (in units of ENERGY_STATE_SCALE_J).  Numeric parameter: a (n_bearings × n_params) table, named by
 ``param_names``, so identification changes it in the context without rebuilding.
 """
 from __future__ import annotations
@@ -21,6 +21,13 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (BasicVector, LeafSystem,
                                        UnrestrictedUpdateEvent, ValueProducer)
+
+
+ENERGY_STATE_SCALE_J = 1e9
+"""Energy accumulators (dissipated, input) are integrated as E / ENERGY_STATE_SCALE_J.
+Drake's error control weighs every continuous state alike; in joules these integrals of
+building-scale powers would set the step size (a 1e5 kg SDOF took 15x the steps of the same
+motion at 1 kg).  Scaled, they follow the steps the mechanical states need."""
 
 
 @dc.dataclass
@@ -160,7 +167,7 @@ class BearingBank(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         _, _, _, zdot, power, _ = self._cache.Eval(context)
-        derivatives.get_mutable_vector().SetFromVector(np.append(zdot, power))
+        derivatives.get_mutable_vector().SetFromVector(np.append(zdot, power / ENERGY_STATE_SCALE_J))
 
     def _project_event(self, context, event, state):
         d, ddot, _ = self.kinematics(self._state_port.Eval(context))
@@ -182,4 +189,4 @@ class BearingBank(LeafSystem):
 
     def dissipated_energy(self, state_vector) -> float:
         """Dissipated energy (J) from this system's continuous state vector."""
-        return float(state_vector[self._nz])
+        return float(state_vector[self._nz]) * ENERGY_STATE_SCALE_J

@@ -48,8 +48,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from drakeiso.bearings.base import BearingBank
+from drakeiso.bearings.base import ENERGY_STATE_SCALE_J, BearingBank
 from drakeiso.bearings.plasticity import epp_evaluate, epp_project
+from drakeiso.io.model_file import STICK_STIFFNESS_FACTOR
 
 K_N_FACTOR = 2.0e4
 """Default normal stiffness k_n = K_N_FACTOR·W_i/R (N/m)."""
@@ -69,7 +70,9 @@ def fps_params(spec, weight_per_bearing_N: float, gravity_m_s2: float) -> list:
     R = spec.radius_m
     kn = spec.normal_stiffness_N_per_m or K_N_FACTOR * weight_per_bearing_N / R
     cn = 2.0 * spec.normal_damping_ratio * np.sqrt(kn * weight_per_bearing_N / gravity_m_s2)
-    ks = spec.stick_stiffness_N_per_m or kn
+    # stick spring: 1e3 x the pendulum stiffness W_i/R (as sliders: STICK_STIFFNESS_FACTOR·k0);
+    # as stiff as k_n it makes the stick mode the fastest of the system.
+    ks = spec.stick_stiffness_N_per_m or STICK_STIFFNESS_FACTOR * weight_per_bearing_N / R
     mu_slow = spec.mu if spec.mu_slow < 0 else spec.mu_slow
     return [R, spec.mu, mu_slow, spec.velocity_scale_m_s, kn, cn, ks,
             1.0 if spec.model == "SDM" else 0.0, 1.0 if spec.placement == "upward" else 0.0]
@@ -185,7 +188,7 @@ class FPSBearings(BearingBank):
         spring = np.where(sdm, N / R, 0.0)
         F[:, :2] -= spring[:, None] * T[:, :2]
         zdot = np.zeros((self.nb, 3))
-        zdot[:, 2] = spring * (T[:, 0] * Td[:, 0] + T[:, 1] * Td[:, 1])
+        zdot[:, 2] = spring * (T[:, 0] * Td[:, 0] + T[:, 1] * Td[:, 1]) / ENERGY_STATE_SCALE_J
         p_fric = np.zeros(self.nb)
         if friction:
             b1 = np.zeros((self.nb, 3))
@@ -213,7 +216,7 @@ class FPSBearings(BearingBank):
             zdot[:, :2] = Adot[:, :2]
             stored = stored + st
             g.update(b1=b1, b2=b2, e2=e2, uy=uy)
-        stored = stored + z[:, 2]
+        stored = stored + z[:, 2] * ENERGY_STATE_SCALE_J
         # force on the structure (world) and where it acts
         sign = np.where(up > 0.5, -1.0, 1.0)
         Fw = sign[:, None] * np.einsum("kij,kj->ki", g["Q"], F)
@@ -240,7 +243,7 @@ class FPSBearings(BearingBank):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         c = self._cache.Eval(context)
-        derivatives.get_mutable_vector().SetFromVector(np.append(c[3], c[4]))
+        derivatives.get_mutable_vector().SetFromVector(np.append(c[3], c[4] / ENERGY_STATE_SCALE_J))
 
     def _project_event(self, context, event, state):
         P = self.params(context)

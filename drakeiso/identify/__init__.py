@@ -1,0 +1,1 @@
+"""Identification: stage 2 (superstructure), base motion and the isolation reaction (seed 000)."""

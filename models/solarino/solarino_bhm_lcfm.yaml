@@ -4,8 +4,9 @@
 # Superstructure: Table 3 condensed stiffness (stiffness.csv, SI), DOFs x and rz per floor,
 #   with the identified λk = 0.3387, λc = 0.0242 of Table 4 (C = λc·λk·K, Eq. 7).
 # Isolation: the lumped device of Table 1 (k_i = M·(2π f_i)²,
-#   M = Σ m_x = 1384.58e3 kg), friction of the 13 sliders as in Table 1; split in four
-#   quarters so that the isolation also resists torsion (torsional_radius_m, assumed).
+#   M = Σ m_x = 1384.58e3 kg), friction of the 13 sliders as in Table 1.  As in the paper,
+#   the device resists translation only (torsional_radius_m: 0): the plan rotation of the
+#   whole building is a free rigid-body mode, excited only by the x–θ coupling of Table 3.
 # Plan geometry and accelerometers: ASSUMED.  The paper's Fig. 2 and Fig. 6 give no
 #   coordinates.  We take a 26 m (x, longitudinal) by 11.6 m (y) plan centred on the
 #   centre of mass of every floor (I_z/m = 68 m² ≈ (26² + 11.6²)/12), storey height 3.2 m,
@@ -33,7 +34,6 @@ isolation:
   lumped:
     hysteresis: {model: BHM, u_y_m: 0.018, f0_Hz: 0.525, f1_Hz: 0.394}
     friction: {model: LCFM, u_d0_m: 0.0033, r_d0: 0.002}
-    torsional_radius_m: 8.0   # ASSUMED: polar radius of gyration of the 25 bearings over the 26 m x 11.6 m plan
 sensors:
   - {name: "01", floor: ground, position_m: [-12.0, -5.0], direction: [1, 0]}
   - {name: "08", floor: ground, position_m: [-12.0, -5.0], direction: [0, 1]}
