@@ -24,7 +24,11 @@ DT = 0.005
 
 @pytest.fixture(scope="module")
 def rigid(solarino_thm_ccfm):
-    return dc.replace(solarino_thm_ccfm, rigid=True)
+    """Rigid lumped Solarino with the floors' centres of mass on one vertical line: with the
+    Table-3 offsets the lumped device (no torsional stiffness) leaves a free rotation that
+    makes OpenSees' static displacement-controlled push singular."""
+    m = dc.replace(solarino_thm_ccfm, rigid=True)
+    return dc.replace(m, floors=[dc.replace(f, com_m=np.zeros(2)) for f in m.floors])
 
 
 @pytest.fixture(scope="module")

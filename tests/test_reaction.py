@@ -17,7 +17,9 @@ HP = 0.5  # Hz: the record is short (0.6 s)
 @pytest.fixture(scope="module")
 def run():
     """Release of the flexible Solarino model (THM + CCFM, λk = 0.3387, λc = 0.0242), 1 kHz.
-    The stick stiffness of the sliders is lowered 1000x to keep the run short."""
+    The sliders' stick stiffness is lowered 1000x: the stiff default stick spring rings at
+    the stick frequency, which the integrated-acceleration check below (0.6 s record, 0.5 Hz
+    high-pass) cannot follow."""
     from drakeiso.simulate import Excitation, simulate
 
     model = load_model(MODELS / "solarino_thm_ccfm.yaml")
@@ -30,12 +32,22 @@ def run():
     return model, res, test
 
 
+def _scale(model, F):
+    """Per-component error scale: the peak, and for the moment at least peak F_x times the
+    base floor's radius of gyration (the lumped device of the Solarino files applies no
+    moment, so the reference moment is ~0 and the peak alone would divide by zero)."""
+    peak = np.max(np.abs(F), axis=0)
+    f0 = model.floors[0]
+    peak[1] = max(peak[1], peak[0] * np.sqrt(f0.inertia_z_kg_m2 / f0.mass_kg))
+    return peak
+
+
 def test_eq6_on_true_states_equals_bearing_forces(run):
     model, res, _ = run
     assert {"hysteretic", "friction"} <= set(res.bearing_force_N)
     F = R.simulated_isolation_force(model, res)
     p = R.reaction_from_simulation(model, res)
-    peak = np.max(np.abs(F), axis=0)
+    peak = _scale(model, F)
     err = np.max(np.abs(p - F), axis=0) / peak
     print("true-state Eq. 6 error / peak (x, rz):", err, "peaks", peak)
     assert err[0] < 1e-6 and err[1] < 2e-3, err
@@ -50,7 +62,7 @@ def test_eq6_from_integrated_accelerations(run):
     rc = R.reaction_from_test(model, test, highpass_hz=HP)
     t = res.time_s
     Fh, ph, rh = (highpass(t, x, HP) for x in (F, rc.flexible, rc.rigid))
-    peak = np.max(np.abs(Fh), axis=0)
+    peak = _scale(model, Fh)
     err = np.max(np.abs(ph - Fh), axis=0) / peak
     err_rigid = np.max(np.abs(rh - Fh), axis=0) / peak
     print("measured Eq. 6 error / peak (x, rz):", err, "rigid:", err_rigid)

@@ -20,9 +20,8 @@ import typing
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
-
 from drakeiso.errors import InputError
+from drakeiso.io.typed_yaml import check_unique_name, load_typed_yaml
 
 
 @dc.dataclass
@@ -140,24 +139,13 @@ TEST_U0_PATH = "test.initial_displacement"
 def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing.Dict[str, float]):
     """Read and check a parameter spec against the model spec; returns (parameters, options)."""
     path = Path(path)
-    if not path.is_file():
-        raise InputError(path, None, "parameter spec not found")
-    try:
-        spec = yaml_load_typed(schema=SpecFile, filename=str(path))
-    except RuntimeError as e:
-        raise InputError(path, None, str(e).splitlines()[0]) from None
-    except (ValueError, TypeError, AssertionError) as e:
-        raise InputError(path, None, f"bad value: {str(e).splitlines()[0]}") from None
+    spec = load_typed_yaml(path, SpecFile, "parameter spec")
     if not spec.parameters:
         raise InputError(path, "parameters", "no parameters to identify")
     out, names = [], set()
     for i, p in enumerate(spec.parameters):
         fld = f"parameters[{i}]"
-        if not p.name:
-            raise InputError(path, f"{fld}.name", "missing")
-        if p.name in names:
-            raise InputError(path, f"{fld}.name", f"duplicate parameter {p.name!r}")
-        names.add(p.name)
+        check_unique_name(path, fld, p.name, names, "parameter")
         if not (math.isfinite(p.lower) and math.isfinite(p.upper)) or p.lower >= p.upper:
             raise InputError(path, f"{fld}.lower", f"bounds must satisfy lower < upper, got [{p.lower}, {p.upper}]")
         if p.scale not in ("linear", "log"):

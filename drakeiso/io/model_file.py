@@ -34,9 +34,8 @@ import typing
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.yaml import yaml_load_typed
-
 from drakeiso.errors import InputError
+from drakeiso.io.typed_yaml import check_unique_name, load_typed_yaml
 
 PLAN_DOFS = ("x", "y", "rz")
 STICK_STIFFNESS_FACTOR = 1e3
@@ -505,14 +504,7 @@ def _check_fps_support(file, floors, dofs, rigid, bearings):
 
 
 def _load_spec(path: Path) -> ModelSpec:
-    if not path.is_file():
-        raise InputError(path, None, "model file not found")
-    try:
-        return yaml_load_typed(schema=ModelSpec, filename=str(path))
-    except RuntimeError as e:
-        raise InputError(path, None, str(e).splitlines()[0]) from None
-    except (ValueError, TypeError, AssertionError) as e:
-        raise InputError(path, None, f"bad value: {str(e).splitlines()[0]}") from None
+    return load_typed_yaml(path, ModelSpec, "model file")
 
 
 def load_model(path: str | os.PathLike) -> BuildingModel:
@@ -530,11 +522,7 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
     names = set()
     for i, f in enumerate(spec.floors):
         fld = f"floors[{i}]"
-        if not f.name:
-            raise InputError(file, f"{fld}.name", "missing")
-        if f.name in names:
-            raise InputError(file, f"{fld}.name", f"duplicate floor name {f.name!r}")
-        names.add(f.name)
+        check_unique_name(file, fld, f.name, names, "floor")
         _positive(file, f"{fld}.mass_kg", f.mass_kg)
         _positive(file, f"{fld}.rotational_inertia_kg_m2", f.rotational_inertia_kg_m2)
         rock = f.rocking_inertia_kg_m2 or [f.rotational_inertia_kg_m2 / 2] * 2
@@ -631,11 +619,7 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
     snames = set()
     for i, s in enumerate(spec.sensors):
         fld = f"sensors[{i}]"
-        if not s.name:
-            raise InputError(file, f"{fld}.name", "missing")
-        if s.name in snames:
-            raise InputError(file, f"{fld}.name", f"duplicate sensor name {s.name!r}")
-        snames.add(s.name)
+        check_unique_name(file, fld, s.name, snames, "sensor")
         if s.floor not in names:
             raise InputError(file, f"{fld}.floor", f"unknown floor {s.floor!r} (floors: {sorted(names)})")
         d = np.zeros(3)

@@ -7,6 +7,9 @@
 #   M = Σ m_x = 1384.58e3 kg), friction of the 13 sliders as in Table 1.  As in the paper,
 #   the device resists translation only (torsional_radius_m: 0): the plan rotation of the
 #   whole building is a free rigid-body mode, excited only by the x–θ coupling of Table 3.
+# Centres of mass: x = 0 for all floors; y offsets from the ground floor's centre of mass
+#   as implied by Table 3 (the rigid rotation about the vertical axis is a null vector of K
+#   only with these offsets: 0, 0.110, 0.230, 0.230, 0.005 m).
 # Plan geometry and accelerometers: ASSUMED.  The paper's Fig. 2 and Fig. 6 give no
 #   coordinates.  We take a 26 m (x, longitudinal) by 11.6 m (y) plan centred on the
 #   centre of mass of every floor (I_z/m = 68 m² ≈ (26² + 11.6²)/12), storey height 3.2 m,
@@ -18,11 +21,11 @@
 #     roof, station S8 at (12,-5): 12 in X and 13 in Y.
 name: solarino-thm-ccfm
 floors:
-  - {name: ground, mass_kg: 422490.0, rotational_inertia_kg_m2: 28748210.0, elevation_m: 0.0}
-  - {name: first, mass_kg: 255110.0, rotational_inertia_kg_m2: 17761990.0, elevation_m: 3.2}
-  - {name: second, mass_kg: 243300.0, rotational_inertia_kg_m2: 16657380.0, elevation_m: 6.4}
-  - {name: third, mass_kg: 240580.0, rotational_inertia_kg_m2: 16504340.0, elevation_m: 9.6}
-  - {name: fourth, mass_kg: 223100.0, rotational_inertia_kg_m2: 13765390.0, elevation_m: 12.8}
+  - {name: ground, mass_kg: 422490.0, rotational_inertia_kg_m2: 28748210.0, center_of_mass_m: [0.0, 0.0000], elevation_m: 0.0}
+  - {name: first, mass_kg: 255110.0, rotational_inertia_kg_m2: 17761990.0, center_of_mass_m: [0.0, 0.1100], elevation_m: 3.2}
+  - {name: second, mass_kg: 243300.0, rotational_inertia_kg_m2: 16657380.0, center_of_mass_m: [0.0, 0.2300], elevation_m: 6.4}
+  - {name: third, mass_kg: 240580.0, rotational_inertia_kg_m2: 16504340.0, center_of_mass_m: [0.0, 0.2300], elevation_m: 9.6}
+  - {name: fourth, mass_kg: 223100.0, rotational_inertia_kg_m2: 13765390.0, center_of_mass_m: [0.0, 0.0050], elevation_m: 12.8}
 superstructure:
   model: flexible
   stiffness_file: stiffness.csv
