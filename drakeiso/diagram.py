@@ -19,7 +19,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Adder, MatrixGain
 
-from drakeiso.bearings.base import ENERGY_STATE_SCALE_J
+from drakeiso.bearings.base import energy_scale_J
 from drakeiso.bearings import (BoucWenBearings, FrictionBearings, HystereticBearings,
                                ViscousBearings, bouc_wen_params, friction_params, hysteretic_params)
 from drakeiso.bearings.fps import FPSBearings, fps_base_dofs, fps_params
@@ -29,12 +29,12 @@ from drakeiso.superstructure import CondensedStiffness, PlantLayout, add_buildin
 
 
 class EnergyMeter(LeafSystem):
-    """Accumulates the input energy of the ground motion, E_in = ∫ (G·a_g)·v dt (state scaled
-    by ENERGY_STATE_SCALE_J)."""
+    """Accumulates the input energy of the ground motion, E_in = ∫ (G·a_g)·v dt (state in
+    units of ``energy_scale_J``)."""
 
-    def __init__(self, G: np.ndarray, nq: int):
+    def __init__(self, G: np.ndarray, nq: int, energy_scale: float = 1.0):
         super().__init__()
-        self.G, self.nq = G, nq
+        self.G, self.nq, self.energy_scale_J = G, nq, energy_scale
         self._ag = self.DeclareVectorInputPort("ground_acceleration", 3)
         self._x = self.DeclareVectorInputPort("plant_state", nq + G.shape[0])
         self.DeclareContinuousState(1)
@@ -42,12 +42,11 @@ class EnergyMeter(LeafSystem):
     def DoCalcTimeDerivatives(self, context, derivatives):
         v = self._x.Eval(context)[self.nq:]
         derivatives.get_mutable_vector().SetAtIndex(
-            0, float((self.G @ self._ag.Eval(context)) @ v) / ENERGY_STATE_SCALE_J)
+            0, float((self.G @ self._ag.Eval(context)) @ v) / self.energy_scale_J)
 
-    @staticmethod
-    def input_energy(state_vector) -> float:
+    def input_energy(self, state_vector) -> float:
         """Input energy (J) from this system's continuous state."""
-        return float(state_vector[0]) * ENERGY_STATE_SCALE_J
+        return float(state_vector[0]) * self.energy_scale_J
 
 
 @dc.dataclass
@@ -113,6 +112,7 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     state = plant.get_state_output_port()
 
     forces = []
+    escale = energy_scale_J(model.total_mass_kg * copies)
     G = layout.ground_force_matrix()
     ground = builder.AddSystem(MatrixGain(G))
     ground.set_name("ground_inertia_force")
@@ -124,6 +124,7 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
             layout, model.K, model.lambda_k if lambda_k is None else lambda_k,
             model.lambda_c if lambda_c is None else lambda_c, model.damping_convention))
         stiffness.set_name("condensed_stiffness")
+        stiffness.energy_scale_J = escale
         builder.Connect(state, stiffness.get_input_port())
         forces.append(stiffness.GetOutputPort("generalized_force"))
 
@@ -137,6 +138,7 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
         extra = {"com_height_m": layout.body_com_m[0][2]} if kind == "fps" else {}
         bank = builder.AddSystem(cls(layout.base, pos, np.tile(np.array(rows), (copies, 1)), names, **extra))
         bank.set_name(kind)
+        bank.energy_scale_J = escale
         builder.Connect(state, bank.get_input_port())
         forces.append(bank.GetOutputPort("generalized_force"))
         builder.ExportOutput(bank.GetOutputPort("force"), f"{kind}_force")
@@ -154,7 +156,7 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     builder.Connect(state, sensors.GetInputPort("plant_state"))
     builder.Connect(plant.get_generalized_acceleration_output_port(),
                     sensors.GetInputPort("generalized_acceleration"))
-    meter = builder.AddSystem(EnergyMeter(G, nq))
+    meter = builder.AddSystem(EnergyMeter(G, nq, escale))
     meter.set_name("energy_meter")
     builder.Connect(state, meter.GetInputPort("plant_state"))
 

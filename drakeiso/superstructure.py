@@ -20,7 +20,7 @@ from pydrake.math import RigidTransform
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
 
-from drakeiso.bearings.base import ENERGY_STATE_SCALE_J, BaseKinematics
+from drakeiso.bearings.base import BaseKinematics
 from drakeiso.io.model_file import BuildingModel
 
 _AXES = {"x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1], "rz": [0, 0, 1], "ry": [0, 1, 0], "rx": [1, 0, 0]}
@@ -147,7 +147,7 @@ class CondensedStiffness(LeafSystem):
     with u = q and u̇ = v at the condensed DOFs.  Numeric parameter [λk, λc] (one pair per
     copy of a batch).
     Outputs ``generalized_force`` (nv) and ``stored_energy`` ½λk uᵀKu (J); continuous state:
-    the dissipated energy ∫ a u̇ᵀKu̇ dt (scaled by ENERGY_STATE_SCALE_J)."""
+    the dissipated energy ∫ a u̇ᵀKu̇ dt (in units of ``energy_scale_J``)."""
 
     def __init__(self, layout: PlantLayout, K: np.ndarray, lambda_k: float, lambda_c: float,
                  damping_convention: str = "table4"):
@@ -157,6 +157,7 @@ class CondensedStiffness(LeafSystem):
         self.iq, self.iv = layout.cond_q, layout.cond_v
         self.table4 = damping_convention == "table4"
         self.copies = layout.n_copies
+        self.energy_scale_J = 1.0
         self._state = self.DeclareVectorInputPort("plant_state", self.nq + self.nv)
         self._p = self.DeclareNumericParameter(BasicVector(np.tile([lambda_k, lambda_c], self.copies)))
         self.DeclareContinuousState(1)
@@ -191,9 +192,8 @@ class CondensedStiffness(LeafSystem):
         value.set_value((tau, 0.5 * float(np.sum(lk * U * KU)), float(np.sum(a * Ud * KUd))))
 
     def DoCalcTimeDerivatives(self, context, derivatives):
-        derivatives.get_mutable_vector().SetAtIndex(0, self._cache.Eval(context)[2] / ENERGY_STATE_SCALE_J)
+        derivatives.get_mutable_vector().SetAtIndex(0, self._cache.Eval(context)[2] / self.energy_scale_J)
 
-    @staticmethod
-    def dissipated_energy(state_vector) -> float:
+    def dissipated_energy(self, state_vector) -> float:
         """Dissipated energy (J) from this system's continuous state."""
-        return float(state_vector[0]) * ENERGY_STATE_SCALE_J
+        return float(state_vector[0]) * self.energy_scale_J

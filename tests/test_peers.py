@@ -28,7 +28,8 @@ def rigid(solarino_thm_ccfm):
     Table-3 offsets the lumped device (no torsional stiffness) leaves a free rotation that
     makes OpenSees' static displacement-controlled push singular."""
     m = dc.replace(solarino_thm_ccfm, rigid=True)
-    return dc.replace(m, floors=[dc.replace(f, com_m=np.zeros(2)) for f in m.floors])
+    return dc.replace(m, floors=[dc.replace(f, com_m=np.zeros(2)) for f in m.floors],
+                      bearings=[dc.replace(b, position_m=np.zeros(2)) for b in m.bearings])
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ eccentric layout produces torsion: M_z = Σ r'×f with r' = R(θ)·r).
 Ports: input ``plant_state``; outputs ``generalized_force`` (to the plant),
 ``deformation`` and ``force`` ([d_x, d_y] / [f_x, f_y] per bearing, m and N, force ON the
 base), ``stored_energy`` (J).  Continuous state: the subclass's internal states followed by
-the dissipated energy (in units of ENERGY_STATE_SCALE_J).  Numeric parameter: a (n_bearings × n_params) table, named by
+the dissipated energy (in units of ``energy_scale_J``).  Numeric parameter: a (n_bearings × n_params) table, named by
 ``param_names``, so identification changes it in the context without rebuilding.
 """
 from __future__ import annotations
@@ -23,11 +23,15 @@ from pydrake.systems.framework import (BasicVector, LeafSystem,
                                        UnrestrictedUpdateEvent, ValueProducer)
 
 
-ENERGY_STATE_SCALE_J = 1e9
-"""Energy accumulators (dissipated, input) are integrated as E / ENERGY_STATE_SCALE_J.
-Drake's error control weighs every continuous state alike; in joules these integrals of
-building-scale powers would set the step size (a 1e5 kg SDOF took 15x the steps of the same
-motion at 1 kg).  Scaled, they follow the steps the mechanical states need."""
+def energy_scale_J(total_mass_kg: float) -> float:
+    """Unit of the energy accumulators (dissipated, input energy) of a model, J.
+
+    Drake's error control weighs every continuous state alike.  Integrated in joules, these
+    bookkeeping integrals set the step size in proportion to the model's mass (a 1e5 kg SDOF
+    took 15x the steps of the same motion at 1 kg; the Solarino release 18x).  In units of
+    1e6·½·M·(1 m/s)² they never drive the step size, whatever the units of the model, and
+    they are integrated with the steps the motion needs (energy balance errors ~1e-4)."""
+    return 1e6 * 0.5 * total_mass_kg * 1.0 ** 2
 
 
 @dc.dataclass
@@ -68,6 +72,7 @@ class BearingBank(LeafSystem):
 
     param_names: tuple = ()
     n_states_per_bearing: int = 0
+    energy_scale_J: float = 1.0  # unit of the dissipated-energy state (set by the diagram)
 
     def __init__(self, kinematics: BaseKinematics, positions_m: np.ndarray, params: np.ndarray,
                  names=None, project_every_step: bool = False):
@@ -167,7 +172,7 @@ class BearingBank(LeafSystem):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         _, _, _, zdot, power, _ = self._cache.Eval(context)
-        derivatives.get_mutable_vector().SetFromVector(np.append(zdot, power / ENERGY_STATE_SCALE_J))
+        derivatives.get_mutable_vector().SetFromVector(np.append(zdot, power / self.energy_scale_J))
 
     def _project_event(self, context, event, state):
         d, ddot, _ = self.kinematics(self._state_port.Eval(context))
@@ -189,4 +194,4 @@ class BearingBank(LeafSystem):
 
     def dissipated_energy(self, state_vector) -> float:
         """Dissipated energy (J) from this system's continuous state vector."""
-        return float(state_vector[self._nz]) * ENERGY_STATE_SCALE_J
+        return float(state_vector[self._nz]) * self.energy_scale_J

@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drakeiso.bearings.base import ENERGY_STATE_SCALE_J, BearingBank
+from drakeiso.bearings.base import BearingBank
 from drakeiso.bearings.plasticity import epp_evaluate, epp_project
 from drakeiso.io.model_file import STICK_STIFFNESS_FACTOR
 
@@ -188,7 +188,7 @@ class FPSBearings(BearingBank):
         spring = np.where(sdm, N / R, 0.0)
         F[:, :2] -= spring[:, None] * T[:, :2]
         zdot = np.zeros((self.nb, 3))
-        zdot[:, 2] = spring * (T[:, 0] * Td[:, 0] + T[:, 1] * Td[:, 1]) / ENERGY_STATE_SCALE_J
+        zdot[:, 2] = spring * (T[:, 0] * Td[:, 0] + T[:, 1] * Td[:, 1]) / self.energy_scale_J
         p_fric = np.zeros(self.nb)
         if friction:
             b1 = np.zeros((self.nb, 3))
@@ -216,7 +216,7 @@ class FPSBearings(BearingBank):
             zdot[:, :2] = Adot[:, :2]
             stored = stored + st
             g.update(b1=b1, b2=b2, e2=e2, uy=uy)
-        stored = stored + z[:, 2] * ENERGY_STATE_SCALE_J
+        stored = stored + z[:, 2] * self.energy_scale_J
         # force on the structure (world) and where it acts
         sign = np.where(up > 0.5, -1.0, 1.0)
         Fw = sign[:, None] * np.einsum("kij,kj->ki", g["Q"], F)
@@ -243,7 +243,7 @@ class FPSBearings(BearingBank):
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         c = self._cache.Eval(context)
-        derivatives.get_mutable_vector().SetFromVector(np.append(c[3], c[4] / ENERGY_STATE_SCALE_J))
+        derivatives.get_mutable_vector().SetFromVector(np.append(c[3], c[4] / self.energy_scale_J))
 
     def _project_event(self, context, event, state):
         P = self.params(context)

@@ -573,7 +573,7 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
         raise InputError(file, "isolation", "give either lumped or bearings, not both")
     if iso.lumped is not None:
         L = iso.lumped
-        com = sum(f.mass_kg * f.com_m for f in floors) / total_mass
+        com = floors[0].com_m  # "one lumped device at the base centre of mass" (the base floor)
         hyst = _resolve_hysteresis(file, "isolation.lumped.hysteresis", L.hysteresis, total_mass) \
             if L.hysteresis else None
         k0 = hyst.k0 if hyst else None
