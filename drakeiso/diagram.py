@@ -95,6 +95,14 @@ def _bank_specs(model: BuildingModel):
     return groups
 
 
+def _arm(model: BuildingModel, b, base_com):
+    """Plan position of a bearing relative to the base body's centre of mass, m.  The lumped
+    device of Table 1 acts at that centre of mass (the building's when it is rigid)."""
+    if b.lumped:
+        return b.position_m - model.floors[0].com_m
+    return b.position_m - base_com
+
+
 def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = None,
                                 lambda_c: float | None = None, copies: int = 1) -> IsolatedBuilding:
     """Build the diagram of ``model`` (λk, λc default to the model file's).
@@ -131,7 +139,8 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     base_com = layout.body_com_m[0][:2]
     banks = {}
     for kind, (cls, idx, rows) in _bank_specs(model).items():
-        pos = np.tile(np.array([model.bearings[i].position_m for i in idx]) - base_com, (copies, 1))
+        pos = np.array([_arm(model, model.bearings[i], base_com) for i in idx])
+        pos = np.tile(pos, (copies, 1))
         names = [model.bearings[i].name for i in idx]
         if copies > 1:
             names = [f"c{c}_{n}" for c in range(copies) for n in names]

@@ -109,7 +109,8 @@ class BearingBank(LeafSystem):
         return np.zeros((self.nb, self.n_states_per_bearing))
 
     def _project(self, d, ddot, z, P):
-        """State put back on its admissible set (or None if nothing to do)."""
+        """(state put back on its admissible set, work dissipated by that slip in J), or None
+        if nothing to do.  The work is booked, so projections keep the energy balance."""
         return None
 
     # ---- helpers -----------------------------------------------------------------------
@@ -177,10 +178,12 @@ class BearingBank(LeafSystem):
     def _project_event(self, context, event, state):
         d, ddot, _ = self.kinematics(self._state_port.Eval(context))
         z, x = self._z(context)
-        z2 = self._project(d, ddot, z, self.params(context))
-        if z2 is not None:
+        out = self._project(d, ddot, z, self.params(context))
+        if out is not None:
+            z2, work = out
             x = x.copy()
             x[: self._nz] = np.ravel(z2)
+            x[self._nz] += work / self.energy_scale_J
             state.get_mutable_continuous_state().SetFromVector(x)
 
     # ---- initial conditions ------------------------------------------------------------

@@ -257,6 +257,8 @@ class FPSBearings(BearingBank):
             z[:, :2] += dA[:, :2]
             x = x.copy()
             x[: self._nz] = z.ravel()
+            # the slip happens at the friction force k_s·u_y = μN: book its work
+            x[self._nz] += float(np.sum(P[:, 6] * g["uy"] * np.hypot(e2p[:, 0], e2p[:, 1]))) / self.energy_scale_J
             state.get_mutable_continuous_state().SetFromVector(x)
 
     # ---- initial conditions ------------------------------------------------------------

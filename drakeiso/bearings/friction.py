@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from drakeiso.bearings.base import BearingBank
-from drakeiso.bearings.plasticity import epp_evaluate, epp_monotonic_push, epp_project
+from drakeiso.bearings.plasticity import epp_evaluate, epp_monotonic_push, epp_project_with_slip
 
 
 def friction_params(fr) -> list:
@@ -56,7 +56,8 @@ class FrictionBearings(BearingBank):
 
     def _project(self, d, ddot, z, P):
         Ff, _ = self.friction_force(d, ddot, P)
-        return epp_project(d, z, Ff / P[:, 2])
+        p2, slip = epp_project_with_slip(d, z, Ff / P[:, 2])
+        return p2, float(np.sum(Ff * slip))
 
     def _push_state(self, d0, P):
         Ff, _ = self.friction_force(d0, np.zeros_like(d0), P)  # static friction, φ(0) = ρ

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from drakeiso.bearings.base import BearingBank
-from drakeiso.bearings.plasticity import epp_evaluate, epp_monotonic_push, epp_project
+from drakeiso.bearings.plasticity import epp_evaluate, epp_monotonic_push, epp_project_with_slip
 
 BHM_NO_SECOND_BREAK_M = 1.0e3
 """u_B used for BHM bearings (m): the second EPP element has zero stiffness anyway."""
@@ -56,9 +56,10 @@ class HystereticBearings(BearingBank):
         return -f, pdot.reshape(self.nb, 4), power.sum(), stored_total
 
     def _project(self, d, ddot, z, P):
-        _, _, u = self._elements(P)
+        _, k, u = self._elements(P)
         p = z.reshape(self.nb, 2, 2)
-        return epp_project(np.broadcast_to(d[:, None, :], p.shape), p, u).reshape(self.nb, 4)
+        p2, slip = epp_project_with_slip(np.broadcast_to(d[:, None, :], p.shape), p, u)
+        return p2.reshape(self.nb, 4), float(np.sum(k * u * slip))
 
     def _push_state(self, d0, P):
         _, _, u = self._elements(P)

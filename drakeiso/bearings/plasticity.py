@@ -54,13 +54,19 @@ def epp_evaluate(d, ddot, p, k, uy, uy_rate):
 
 def epp_project(d, p, uy):
     """Return p moved so that |d − p| ≤ u_y (radial return), elementwise."""
+    return epp_project_with_slip(d, p, uy)[0]
+
+
+def epp_project_with_slip(d, p, uy):
+    """(p moved so that |d − p| ≤ u_y, the slip |Δp| of each element in m).  The slip
+    happens at the yield force k·u_y, so it dissipates k·u_y·|Δp|."""
     e = d - p
     en = _norm(e)
     over = en > uy
     if not np.any(over):
-        return p
+        return p, np.zeros_like(en)
     n = e / np.maximum(en, 1e-300)[..., None]
-    return np.where(over[..., None], d - uy[..., None] * n, p)
+    return np.where(over[..., None], d - uy[..., None] * n, p), np.where(over, en - uy, 0.0)
 
 
 def epp_monotonic_push(d, uy):

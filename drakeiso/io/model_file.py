@@ -289,6 +289,10 @@ class Bearing:
     friction: typing.Optional[Friction]
     viscous_N_s_per_m: float
     fps: typing.Optional[FPSSpec]
+    lumped: bool = False
+    """Part of the lumped device: it acts at the centre of mass of the base BODY (the base
+    floor, or the whole building when the superstructure is rigid), offset by
+    ``position_m − floors[0].com_m``."""
 
 
 @dc.dataclass
@@ -585,9 +589,9 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
             a = L.torsional_radius_m / math.sqrt(2)
             for j, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
                 bearings.append(Bearing(f"lumped_q{j + 1}", com + a * np.array([sx, sy]),
-                                        _scaled_law(hyst, 0.25), _scaled_law(fric, 0.25), c / 4, None))
+                                        _scaled_law(hyst, 0.25), _scaled_law(fric, 0.25), c / 4, None, True))
         else:
-            bearings.append(Bearing("lumped", com, hyst, fric, c, None))
+            bearings.append(Bearing("lumped", com, hyst, fric, c, None, True))
     for i, b in enumerate(iso.bearings):
         fld = f"isolation.bearings[{i}]"
         hyst = _resolve_hysteresis(file, f"{fld}.hysteresis", b.hysteresis, None) if b.hysteresis else None
