@@ -109,7 +109,7 @@ def test_energy_balance_without_friction(ldm, sdm):
 
 
 
-FPS_FRICTION_OPEN = pytest.mark.xfail(strict=False, reason="open (issue 6 note): with mu = 0.07 the Drake LDM comes to rest (|x| = 0.048 m <= muR) but departs from the reference solver after the first cycles (max 0.081 m) and its energy balance misses 42 %: the tangential stick-slip element of drakeiso.bearings.fps is not yet consistent")
+FPS_FRICTION_OPEN = pytest.mark.xfail(strict=False, reason="open (issue 6 note): with mu = 0.07 the Drake LDM comes to rest (|x| = 0.048 m <= muR) but departs from the reference solver after the first cycles (max 0.081 m) and its energy balance misses 15 %: the tangential stick-slip element of drakeiso.bearings.fps is not yet consistent")
 
 
 @pytest.fixture(scope="module")

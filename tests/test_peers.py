@@ -23,13 +23,21 @@ DT = 0.005
 
 
 @pytest.fixture(scope="module")
-def rigid(solarino_thm_ccfm):
-    """Rigid lumped Solarino with the floors' centres of mass on one vertical line: with the
-    Table-3 offsets the lumped device (no torsional stiffness) leaves a free rotation that
-    makes OpenSees' static displacement-controlled push singular."""
-    m = dc.replace(solarino_thm_ccfm, rigid=True)
-    return dc.replace(m, floors=[dc.replace(f, com_m=np.zeros(2)) for f in m.floors],
-                      bearings=[dc.replace(b, position_m=np.zeros(2)) for b in m.bearings])
+def rigid():
+    """Rigid lumped Solarino THM+CCFM with the device split in four quarters
+    (torsional_radius_m = 8 m): OpenSees' static displacement-controlled push needs a
+    rotational stiffness, which a single device at the centre of mass does not give."""
+    from pathlib import Path
+
+    from drakeiso.io.model_file import _load_spec, model_from_spec
+
+    path = Path(__file__).resolve().parents[1] / "models" / "solarino" / "solarino_thm_ccfm.yaml"
+    spec = _load_spec(path)
+    spec.isolation.lumped.torsional_radius_m = 8.0
+    spec.superstructure.model = "rigid"
+    for f in spec.floors:  # centres of mass on one vertical line (as the peers assume)
+        f.center_of_mass_m = [0.0, 0.0]
+    return model_from_spec(spec, path)
 
 
 @pytest.fixture(scope="module")
