@@ -72,7 +72,7 @@ class BearingBank(LeafSystem):
 
     param_names: tuple = ()
     n_states_per_bearing: int = 0
-    energy_scale_J: float = 1.0  # unit of the dissipated-energy state (set by the diagram)
+    energy_scale_J: float = 1e9  # unit of the dissipated-energy state, J (the diagram sets energy_scale_J(M))
 
     def __init__(self, kinematics: BaseKinematics, positions_m: np.ndarray, params: np.ndarray,
                  names=None, project_every_step: bool = False):
