@@ -129,6 +129,7 @@ class DiagramProblem:
         """Predictions {test: (n, n_channels)} for each candidate (raises InputError for an
         invalid candidate)."""
         models = [self.model_for(v) for v in values_list]
+        rows_of = [_bank_specs(m) for m in models]  # bearing parameter rows, once per candidate
         nc = len(values_list)
         out = [dict() for _ in range(nc)]
         ns = len(self.model.sensors)
@@ -138,7 +139,7 @@ class DiagramProblem:
             b = r.building
             nt = len(tests)
             for kind, bank in b.banks.items():
-                rows = np.concatenate([np.tile(np.array(_bank_specs(m)[kind][2]), (nt, 1)) for m in models])
+                rows = np.concatenate([np.tile(np.array(r[kind][2]), (nt, 1)) for r in rows_of])
                 bank.set_params(r.subcontext(bank), rows)
             if b.stiffness is not None:
                 for ci, m in enumerate(models):
