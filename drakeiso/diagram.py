@@ -17,12 +17,12 @@ import dataclasses as dc
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import Adder, MatrixGain
+from pydrake.systems.primitives import Adder, ConstantVectorSource, MatrixGain
 
 from drakeiso.bearings.base import energy_scale_J
 from drakeiso.bearings import (BoucWenBearings, FrictionBearings, HystereticBearings,
                                ViscousBearings, bouc_wen_params, friction_params, hysteretic_params)
-from drakeiso.bearings.fps import FPSBearings, fps_base_dofs, fps_params
+from drakeiso.bearings.fps import FPSBearings, SuperstructureTie, fps_base_dofs, fps_params
 from drakeiso.io.model_file import BuildingModel
 from drakeiso.sensors import SensorSystem
 from drakeiso.superstructure import CondensedStiffness, PlantLayout, add_building_to_plant
@@ -61,6 +61,7 @@ class IsolatedBuilding:
     stiffness: CondensedStiffness | None
     sensors: SensorSystem
     energy_meter: EnergyMeter
+    fps_tie: SuperstructureTie | None = None  # FPS under a flexible multi-floor superstructure
 
     def subcontext(self, root_context, system):
         return system.GetMyMutableContextFromRoot(root_context)
@@ -87,9 +88,6 @@ def _bank_specs(model: BuildingModel):
         if b.viscous_N_s_per_m:
             add("viscous", ViscousBearings, i, [b.viscous_N_s_per_m])
         if b.fps is not None:
-            if not model.rigid and len(model.floors) > 1:
-                raise NotImplementedError("FPS under a flexible multi-floor superstructure: the upper "
-                                          "floors have no vertical DOFs (use superstructure.model: rigid)")
             add("fps", FPSBearings, i, fps_params(b.fps, model.total_mass_kg * model.gravity_m_s2 / n_fps,
                                                    model.gravity_m_s2))
     return groups
@@ -115,7 +113,10 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     plant = builder.AddSystem(MultibodyPlant(0.0))
     plant.set_name("plant")
     plant.mutable_gravity_field().set_gravity_vector([0, 0, -model.gravity_m_s2])
-    layout = add_building_to_plant(plant, model, base_extra_dofs=fps_base_dofs(model), copies=copies)
+    base_dofs = fps_base_dofs(model)
+    flexible_fps = bool(base_dofs) and not model.rigid and len(model.floors) > 1
+    layout = add_building_to_plant(plant, model, base_extra_dofs=base_dofs, copies=copies,
+                                   upper_extra_dofs=("z",) if flexible_fps else ())
     nq, nv = layout.nq, layout.nv
     state = plant.get_state_output_port()
 
@@ -154,6 +155,20 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
         builder.ExportOutput(bank.GetOutputPort("deformation"), f"{kind}_deformation")
         banks[kind] = bank
 
+    tie = None
+    if flexible_fps:
+        tie = builder.AddSystem(SuperstructureTie(layout, model))
+        tie.set_name("fps_superstructure_tie")
+        tie.energy_scale_J = escale
+        builder.Connect(state, tie.GetInputPort("plant_state"))
+        if stiffness is not None:
+            builder.Connect(stiffness.GetOutputPort("generalized_force"), tie.GetInputPort("stiffness_force"))
+        else:
+            zero = builder.AddSystem(ConstantVectorSource(np.zeros(nv)))
+            builder.Connect(zero.get_output_port(), tie.GetInputPort("stiffness_force"))
+        forces.append(tie.GetOutputPort("generalized_force"))
+        banks["fps"].tie = tie
+
     adder = builder.AddSystem(Adder(len(forces), nv))
     adder.set_name("generalized_force_sum")
     for i, port in enumerate(forces):
@@ -178,4 +193,4 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     builder.ExportOutput(plant.get_generalized_acceleration_output_port(), "generalized_acceleration")
     diagram = builder.Build()
     diagram.set_name(f"isolated_building[{model.name}]")
-    return IsolatedBuilding(diagram, model, layout, plant, banks, stiffness, sensors, meter)
+    return IsolatedBuilding(diagram, model, layout, plant, banks, stiffness, sensors, meter, tie)

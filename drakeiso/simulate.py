@@ -122,7 +122,8 @@ def set_initial_conditions(building: IsolatedBuilding, context, excitations):
     for bank in building.banks.values():
         bank.set_push_state(bank.GetMyMutableContextFromRoot(context), x)
         if hasattr(bank, "set_equilibrium"):  # FPS: vertical equilibrium of the base
-            bank.set_equilibrium(bank.GetMyMutableContextFromRoot(context), plant, pc)
+            bank.set_equilibrium(bank.GetMyMutableContextFromRoot(context), plant, pc,
+                                 tie=getattr(building, "fps_tie", None))
 
 
 class PlanarSensorMap:
@@ -181,6 +182,10 @@ class Runner:
         self.sys = sys
         self.src = src
         self.config = config
+        if not config.use_error_control:  # FPS: stick–slip at step starts (batch == single runs)
+            for bank in self.building.banks.values():
+                if hasattr(bank, "event_detection"):
+                    bank.event_detection = False
         self.simulator = Simulator(self.root)
         ApplySimulatorConfig(config, self.simulator)
         self.context = self.simulator.get_mutable_context()
@@ -215,7 +220,45 @@ class Runner:
         return self._sample(traj, times, energy, integ.get_num_steps_taken(),
                             integ.get_num_derivative_evaluations())
 
+    def _knot_sampling(self, times) -> bool:
+        """Fixed-step run whose output times all fall on integrator steps: the dense
+        output's derivative there is the system's exact time derivative."""
+        c = self.config
+        if c.use_error_control or len(times) < 2:
+            return False
+        ratio = (times[1] - times[0]) / c.max_step_size
+        return abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1
+
+    def _sample_fast(self, traj, times, steps, nderiv):
+        """Sensor accelerations from the dense trajectory's derivative at integrator steps
+        (no per-sample evaluation of the diagram); None when the layout does not allow it."""
+        b = self.building
+        nq, nv = b.layout.nq, b.layout.nv
+        X = traj.vector_values(np.minimum(times, traj.end_time()).tolist())
+        probe = self.root.CreateDefaultContext()
+        probe.SetContinuousState(X[:, 0])
+        x0 = b.plant.GetPositionsAndVelocities(b.plant.GetMyContextFromRoot(probe))
+        if not np.array_equal(x0, X[: nq + nv, 0]):
+            return None  # the plant's state is not at the front of the diagram's state
+        D = traj.derivative(1).vector_values(np.minimum(times, traj.end_time()).tolist())
+        ex = self.excitations[0]
+        if ex.kind == "ground_motion":
+            ag = np.column_stack([np.interp(times, ex.ground_time_s, ex.ground_acceleration_m_s2[:, j]) for j in range(3)])
+        else:
+            ag = np.zeros((len(times), 3))
+        states = X[: nq + nv].T
+        sens = self.planar(states[:, :nq], states[:, nq:], D[nq: nq + nv].T, ag)
+        names = b.model.sensor_names()
+        if b.layout.n_copies > 1:
+            names = [f"c{c}_{nm}" for c in range(b.layout.n_copies) for nm in names]
+        return SimulationResult(times, names, sens, states, {k: bank.names for k, bank in b.banks.items()},
+                                {}, {}, {}, ag, steps, nderiv)
+
     def _sample(self, traj, times, energy, steps, nderiv):
+        if not energy and self.planar.ok and self._knot_sampling(times):
+            out = self._sample_fast(traj, times, steps, nderiv)
+            if out is not None:
+                return out
         b = self.building
         eval_ctx = self.root.CreateDefaultContext()
         eval_ctx.SetAccuracy(self.config.accuracy)
@@ -260,6 +303,10 @@ class Runner:
                 sc = b.stiffness.GetMyContextFromRoot(eval_ctx)
                 en["stiffness_stored"][i] = b.stiffness.GetOutputPort("stored_energy").Eval(sc)[0]
                 en["superstructure_damping"][i] = b.stiffness.dissipated_energy(sc.get_continuous_state_vector().CopyToVector())
+            if getattr(b, "fps_tie", None) is not None:
+                tc = b.fps_tie.GetMyContextFromRoot(eval_ctx)
+                en["bearing_stored"][i] += b.fps_tie.GetOutputPort("stored_energy").Eval(tc)[0]
+                en["superstructure_damping"][i] += b.fps_tie.dissipated_energy(tc.get_continuous_state_vector().CopyToVector())
             en["input_ground"][i] = b.energy_meter.input_energy(
                 b.energy_meter.GetMyContextFromRoot(eval_ctx).get_continuous_state_vector().CopyToVector())
         if self.planar.ok:

@@ -81,8 +81,11 @@ def _rigid_lump(model: BuildingModel):
 
 
 def add_building_to_plant(plant: MultibodyPlant, model: BuildingModel,
-                          base_extra_dofs=(), copies: int = 1) -> PlantLayout:
+                          base_extra_dofs=(), copies: int = 1, upper_extra_dofs=()) -> PlantLayout:
     """Add the floor bodies and joints of ``model`` to ``plant`` and finalize it.
+
+    ``upper_extra_dofs``: extra DOFs of the floors above the base (e.g. ``("z",)`` for FPS
+    under a flexible superstructure, see drakeiso.bearings.fps.SuperstructureTie).
 
     ``copies`` > 1 adds that many independent copies of the building (names prefixed
     ``c<i>_``) to one plant: a batch whose members share the integrator but nothing else."""
@@ -105,7 +108,8 @@ def add_building_to_plant(plant: MultibodyPlant, model: BuildingModel,
             moments, products = np.array(I.get_moments()), np.array(I.get_products())
             body = plant.AddRigidBody(name, SpatialInertia(mass, np.zeros(3),
                                                            UnitInertia(*(moments / mass), *(products / mass))))
-            dofs = [d for d in _CHAIN_ORDER if d in model.dofs or (b == 0 and d in base_extra_dofs)]
+            dofs = [d for d in _CHAIN_ORDER if d in model.dofs or (b == 0 and d in base_extra_dofs)
+                    or (b > 0 and d in upper_extra_dofs)]
             parent = plant.AddFrame(FixedOffsetFrame(f"{name}_rest", plant.world_frame(), RigidTransform(com)))
             for j, d in enumerate(dofs):
                 child = body if j == len(dofs) - 1 else plant.AddRigidBody(f"{name}_{d}_link", SpatialInertia.Zero())

@@ -60,7 +60,7 @@ P_U0 = "{name: u0, path: test.initial_displacement, lower: 0.05, upper: 0.2, per
 
 @pytest.fixture(scope="module")
 def small_data(tmp_path_factory):
-    return _dataset(tmp_path_factory.mktemp("ds"), [("t5", 0.113)], duration=4.0)
+    return _dataset(tmp_path_factory.mktemp("ds"), [("t5", 0.113)], duration=2.0)
 
 
 @pytest.mark.parametrize("param,field", [
@@ -98,7 +98,7 @@ def test_unknown_channel_and_mixed_sampling_fail_before_simulation(tmp_path, sma
 
 
 def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path, small_data):
-    spec = _spec(tmp_path, [P_F0, P_U0], popsize=4, max_evaluations=12)
+    spec = _spec(tmp_path, [P_F0, P_U0], popsize=4, max_evaluations=12, step_s=0.005)
     full = identify(SOLARINO, small_data, spec, tmp_path / "full", workers=1, errors=False, plots=False)
     part = identify(SOLARINO, small_data, spec, tmp_path / "part", workers=1, errors=False, plots=False,
                     stop_after_generations=1)
@@ -112,11 +112,111 @@ def test_resume_gives_the_same_result_as_an_uninterrupted_run(tmp_path, small_da
     assert saved["parameters"] == full.parameters
 
 
+P_F0_START = P_F0[:-1] + ", initial: 0.65}"
+P_UD0_START = P_UD0[:-1] + ", initial: 0.0040}"
+P_U0_START = P_U0[:-1] + ", initial: 0.135}"
+
+
 def test_stage1_recovers_isolation_parameters_noise_free(tmp_path):
-    data = _dataset(tmp_path, [("t5", 0.113), ("t7", 0.086)], duration=6.0)
-    spec = _spec(tmp_path, [P_UY, P_F0, P_UD0, P_U0], popsize=8, max_evaluations=400, sigma0=0.3)
-    res = identify(SOLARINO, data, spec, tmp_path / "out", workers=2, plots=False)
-    truth = dict(TRUTH, **{"u0[t5]": 0.113, "u0[t7]": 0.086})
+    """Default-suite version of the 2 % check (kept cheap): one 3 s release, f0, u_d0 and u0
+    (u_y at the truth), started 15-25 % off the truth.  The full 11-parameter check on five
+    30 s tests is the slow test below and scripts/bench_identify.py."""
+    data = _dataset(tmp_path, [("t5", 0.113)], duration=3.0)
+    spec = _spec(tmp_path, [P_F0_START, P_UD0_START, P_U0_START], popsize=6,
+                 max_evaluations=120, sigma0=0.3, step_s=0.005)
+    res = identify(SOLARINO, data, spec, tmp_path / "out", workers=1, plots=False)
+    truth = {"f0": TRUTH["f0"], "u_d0": TRUTH["u_d0"], "u0[t5]": 0.113}
     for k, v in truth.items():
         assert res.parameters[k] == pytest.approx(v, rel=0.02), (k, res.parameters)
     assert all(np.isfinite(list(res.standard_errors.values())))
+
+
+def test_least_squares_polish_finishes_a_short_search(tmp_path, small_data):
+    """Two CMA-ES generations leave f0 and u0 far off; Levenberg–Marquardt on the same
+    residuals (polish_iterations) brings them to the truth and lowers the objective."""
+    common = dict(popsize=4, max_evaluations=8, step_s=0.005, sigma0=0.1)
+    start = [P_F0[:-1] + ", initial: 0.62}", P_U0_START]
+    raw = identify(SOLARINO, small_data, _spec(tmp_path, start, **common), tmp_path / "raw", workers=1,
+                   errors=False, plots=False)
+    pol = identify(SOLARINO, small_data, _spec(tmp_path, start, polish_iterations=6, **common),
+                   tmp_path / "pol", workers=1, errors=False, plots=False)
+    assert abs(raw.parameters["f0"] / TRUTH["f0"] - 1) > 0.03  # the short search alone is off
+    assert pol.parameters["f0"] == pytest.approx(TRUTH["f0"], rel=0.005)
+    assert pol.parameters["u0[t5]"] == pytest.approx(0.113, rel=0.005)
+    assert pol.objective < 1e-3 * raw.objective and pol.evaluations > raw.evaluations
+
+
+def _checkpoint_generations(path: Path) -> int:
+    import pickle
+
+    try:
+        return pickle.loads(path.read_bytes()).generations
+    except Exception:  # absent, or being replaced
+        return 0
+
+
+def test_killed_cli_run_resumes_to_the_uninterrupted_result(tmp_path, small_data):
+    """`drakeiso identify --out DIR` killed (SIGKILL) after two checkpointed generations,
+    then `--resume DIR`, ends at the result of an uninterrupted run with the same seed."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = _spec(tmp_path, [P_F0, P_U0], popsize=4, max_evaluations=16, step_s=0.005)
+    full = identify(SOLARINO, small_data, spec, tmp_path / "full", workers=1, errors=False, plots=False)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "drakeiso.cli", "identify", str(SOLARINO), str(small_data),
+           "--params", str(spec), "--workers", "1"]
+    env = dict(os.environ, DRAKEISO_QUIET="1")
+    proc = subprocess.Popen(cmd + ["--out", str(out)], env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 300
+        while _checkpoint_generations(out / "checkpoint.pkl") < 2 and proc.poll() is None:
+            assert time.time() < deadline
+            time.sleep(0.02)
+        assert proc.poll() is None, "the run finished before it could be interrupted"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    done = _checkpoint_generations(out / "checkpoint.pkl")
+    assert 2 <= done < 4 and not (out / "result.json").exists()
+    r = subprocess.run(cmd + ["--resume", str(out)], env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    saved = json.loads((out / "result.json").read_text())
+    assert saved["evaluations"] == full.evaluations == 16
+    assert saved["generations"] == full.generations == 4
+    assert saved["parameters"] == full.parameters
+    assert saved["objective"] == full.objective
+    assert saved["history"] == [list(h) for h in full.history]
+
+
+# ------------------------------------------------------------------ full-size (slow)
+def _bench():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_identify", REPO / "scripts" / "bench_identify.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,tol,max_se", [("rigid", 0.02, None), ("noise", 0.05, 3.0),
+                                             ("flexible", 0.05, None)])
+def test_stage1_full_size(tmp_path, case, tol, max_se):
+    """Acceptance checks of stage 1: models/solarino/stage1_params.yaml (11 parameters) on
+    the five 30 s, 200 Hz synthetic release tests, started 20-40 % off the truth."""
+    r = _bench().stage1(tmp_path, case, os.cpu_count() or 1)
+    for k, row in r["parameters"].items():
+        assert abs(row["rel_error"]) < tol, (k, row)
+        if max_se is not None:
+            assert row["error_in_se"] < max_se, (k, row)
+    out = Path(r["out_dir"])
+    saved = json.loads((out / "result.json").read_text())
+    assert set(saved) >= {"parameters", "standard_errors", "objective", "nrmse", "evaluations",
+                          "wall_time_s"}
+    assert sorted(p.name for p in out.glob("fit_*.png")) == [f"fit_test{i}.png" for i in (3, 5, 6, 7, 8)]

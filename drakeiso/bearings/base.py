@@ -86,6 +86,9 @@ class BearingBank(LeafSystem):
         self._ix = kinematics.index_arrays(self.nb)
         self._state_port = self.DeclareVectorInputPort("plant_state", kinematics.nq + kinematics.nv)
         self._param_index = self.DeclareNumericParameter(BasicVector(params.ravel()))
+        # the plan arms are numeric parameters too, so an identification can move the bearings
+        # (e.g. an eccentricity) without rebuilding the diagram
+        self._arm_index = self.DeclareNumericParameter(BasicVector(self.r.ravel()))
         self.DeclareContinuousState(self._nz + 1)
         self._cache = self.DeclareCacheEntry(
             "bearing_evaluation",
@@ -123,17 +126,25 @@ class BearingBank(LeafSystem):
         context.get_mutable_numeric_parameter(self._param_index).SetFromVector(
             np.asarray(table, float).ravel())
 
+    def arms(self, context) -> np.ndarray:
+        """(nb × 2) plan arms of the bearings from the base centre of mass in this context, m."""
+        return np.asarray(context.get_numeric_parameter(self._arm_index).get_value()).reshape(self.nb, 2)
+
+    def set_arms(self, context, arms_m: np.ndarray):
+        context.get_mutable_numeric_parameter(self._arm_index).SetFromVector(np.asarray(arms_m, float).ravel())
+
     def _z(self, context):
         x = context.get_continuous_state_vector().CopyToVector()
         return x[: self._nz].reshape(self.nb, self.n_states_per_bearing), x
 
-    def kinematics(self, state):
-        """Plan deformation d (nb,2) m, rate ḋ (nb,2) m/s, rotated arms r' (nb,2) m."""
+    def kinematics(self, state, r=None):
+        """Plan deformation d (nb,2) m, rate ḋ (nb,2) m/s, rotated arms r' (nb,2) m, for arms
+        r (default: the construction-time arms)."""
         ix = self._ix
         se = np.append(state, 0.0)
         th, thd = se[ix["qth"]], se[ix["vth"]]
         c, s = np.cos(th), np.sin(th)
-        r = self.r
+        r = self.r if r is None else r
         rr = np.empty_like(r)
         rr[:, 0] = c * r[:, 0] - s * r[:, 1]
         rr[:, 1] = s * r[:, 0] + c * r[:, 1]
@@ -154,7 +165,7 @@ class BearingBank(LeafSystem):
 
     def _calc_cache(self, context, value):
         state = self._state_port.Eval(context)
-        d, ddot, rr = self.kinematics(state)
+        d, ddot, rr = self.kinematics(state, self.arms(context))
         z, _ = self._z(context)
         f, zdot, power, stored = self._evaluate(d, ddot, z, self.params(context))
         value.set_value((d, f, self.generalized_force(f, rr), np.ravel(zdot), float(power), float(stored)))
@@ -176,7 +187,7 @@ class BearingBank(LeafSystem):
         derivatives.get_mutable_vector().SetFromVector(np.append(zdot, power / self.energy_scale_J))
 
     def _project_event(self, context, event, state):
-        d, ddot, _ = self.kinematics(self._state_port.Eval(context))
+        d, ddot, _ = self.kinematics(self._state_port.Eval(context), self.arms(context))
         z, x = self._z(context)
         out = self._project(d, ddot, z, self.params(context))
         if out is not None:
@@ -189,7 +200,7 @@ class BearingBank(LeafSystem):
     # ---- initial conditions ------------------------------------------------------------
     def set_push_state(self, context, plant_state):
         """Internal states consistent with a monotonic push to the given plant state."""
-        d, _, _ = self.kinematics(plant_state)
+        d, _, _ = self.kinematics(plant_state, self.arms(context))
         z = self._push_state(d, self.params(context))
         x = np.zeros(self._nz + 1)
         x[: self._nz] = np.ravel(z)

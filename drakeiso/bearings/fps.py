@@ -21,17 +21,26 @@ Normal law (the paper's Lagrange multiplier N replaced by a stiff compliant law)
   with the ±50 % swings of Example 1), c_n = 2·ζ_n·sqrt(k_n·W_i/g), ζ_n = 1 (critical for the
   bearing's vertical mode).  The mass of the vertical mode is tiny against k_n, so N tracks
   the constraint reaction the paper solves for (Eq. 24) to ~(Ω/ω_n)².
-Friction (Eq. 15) with REAL stick–slip: an elastic–perfectly-plastic tangential element
-  (drakeiso.bearings.plasticity, the stick-spring idea of friction.py) between the slider
-  and an anchor point A on the surface; state per bearing: A's plan coordinates in the dish
-  frame [p_x, p_y] (m).  Elastic part e = tangential projection of T − A, expressed in an
-  orthonormal tangent basis (b₁, b₂) at the contact; yield force μN, i.e. u_y = μN/k_s.
-  While sticking A does not move (no creep); while sliding the force is exactly μN opposing
-  the slip.  μ(v) = μ_fast − (μ_fast − μ_slow)·exp(−|Ṫ_t|/v_ref).  Default k_s = k_n.
-  READING: u̇_y in the flow rule uses Ṅ ≈ k_n·δ̇ (the c_n·δ̈ part and dμ/dt are left to the
-  per-step projection, which keeps the element on its yield surface).
+Friction (Eq. 15) with REAL stick–slip, event-detected (Drake witness functions):
+  a tangential element at the contact, state per bearing e (2 components in the orthonormal
+  tangent basis b₁ = normalised tangential part of x̂, b₂ = n × b₁), stored as e/u_ref
+  (u_ref = max(μ, 0.01)·W_i/k_s, so Drake's error control resolves it on its own scale), and a
+  mode flag (continuous state with zero rate: 0 stick, 1 slip; so dense output keeps it).
+    stick:  force k_s·e + c_s·v_t on the element (the slider gets the opposite), ė = v_t
+            (the slider is held: it can move by at most 2·u_y, no creep), dissipation c_s·|v_t|²;
+    slip:   force exactly μN·ê (ê = e/|e|) opposing the slip, dissipation μN·ê·v_t; ê turns
+            towards the slip direction as the elastic–plastic flow does (rate |v_t|/u_y,
+            bounded by 1/SLIP_TURN_TIME_S in 2-D sliding); straight sliding leaves it fixed.
+  Transitions (witnesses, plus a per-step check as a safety net; in fixed-step runs only the
+  per-step check, see ``event_detection``): slip → stick when ê·v_t crosses 0 (e = u_y·ê);
+  stick → slip when |k_s·e + c_s·v_t| reaches μN (ê along that force).  The stored energy
+  ½k_s|e|² of the stick spring is booked at each switch, so the energy balance is exact.
+  μ(v) = μ_fast − (μ_fast − μ_slow)·exp(−|v_t|/v_ref); u_y = μN/k_s.  Defaults: k_s = k_n (the
+  stick mode is then no faster than the normal mode), c_s = 2·ζ_s·sqrt(k_s·W_i/g) with
+  ζ_s = STICK_DAMPING_RATIO.  READING: the stick state rotates with the tangent basis (its
+  rate is the tangential slip velocity; the basis turning at |v_t|/R while stuck is ignored).
 SDM (text of Example 1): plane + horizontal spring of stiffness N(t)/R on (T_x, T_y).  Its
-  work ∫(N/R)·T·Ṫ dt is a third state per bearing, reported as stored energy.
+  work ∫(N/R)·T·Ṫ dt is the fourth state per bearing, reported as stored energy.
 Where the force acts (P-Δ, Eqs. 19–20): on the structure at the actual contact point.
   Downward: the contact is the structure's bearing point P, so the structure gets no P-Δ
   moment (it goes to the dish, i.e. the ground).  Upward: the contact is the post top S,
@@ -42,18 +51,30 @@ Vertical ground acceleration: the plant is in relative coordinates; the diagram 
 
 Outputs besides those of BearingBank: ``normal_force`` (nb, N), ``penetration`` (nb, m, the
 constraint error), ``force_3d`` (3·nb, N, force ON the structure, world axes).
-Initial conditions: :meth:`FPSBearings.set_equilibrium` (called by drakeiso.simulate).
+Initial conditions: :meth:`FPSBearings.set_equilibrium` (called by drakeiso.simulate; it also
+places the upper floors of a flexible superstructure, :class:`SuperstructureTie`).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from drakeiso.bearings.base import BearingBank
-from drakeiso.bearings.plasticity import epp_evaluate, epp_project
-from drakeiso.io.model_file import STICK_STIFFNESS_FACTOR
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (LeafSystem, UnrestrictedUpdateEvent, ValueProducer,
+                                       WitnessFunctionDirection)
 
 K_N_FACTOR = 2.0e4
 """Default normal stiffness k_n = K_N_FACTOR·W_i/R (N/m)."""
+STICK_DAMPING_RATIO = 0.1
+"""Stick dashpot c_s = 2·ζ_s·sqrt(k_s·W_i/g): it damps the stick vibration (the block at rest
+settles in ~1/(ζ_s·ω_s) ≈ 0.02 s); larger ratios overdamp the torsional stick mode of a
+building (its fast real eigenvalue then sets the explicit step size)."""
+SLIP_TURN_TIME_S = 5e-3
+"""Shortest time constant (s) with which the friction direction ê turns towards a new slip
+direction in 2-D sliding (the elastic–plastic flow turns it with |v|/u_y, ~1e5 1/s, which an
+explicit step cannot follow).  Straight-line sliding (Example 1, releases) is unaffected."""
+MU_REF_MIN = 0.01
+"""Floor of the friction coefficient in the unit u_ref of the stick state (see FPSBearings)."""
 
 _F_UP = np.array([1.0, -1.0, -1.0])  # dish frame of an upward dish relative to the body frame
 
@@ -70,22 +91,35 @@ def fps_params(spec, weight_per_bearing_N: float, gravity_m_s2: float) -> list:
     R = spec.radius_m
     kn = spec.normal_stiffness_N_per_m or K_N_FACTOR * weight_per_bearing_N / R
     cn = 2.0 * spec.normal_damping_ratio * np.sqrt(kn * weight_per_bearing_N / gravity_m_s2)
-    # stick spring: 1e3 x the pendulum stiffness W_i/R (as sliders: STICK_STIFFNESS_FACTOR·k0);
-    # as stiff as k_n it makes the stick mode the fastest of the system.
-    ks = spec.stick_stiffness_N_per_m or STICK_STIFFNESS_FACTOR * weight_per_bearing_N / R
+    # stick spring as stiff as the normal law: the stick mode is then no faster than the
+    # bearing's vertical mode, which the integrator resolves anyway
+    ks = spec.stick_stiffness_N_per_m or kn
     mu_slow = spec.mu if spec.mu_slow < 0 else spec.mu_slow
+    u_ref = max(spec.mu, mu_slow, MU_REF_MIN) * weight_per_bearing_N / ks
+    cs = 2.0 * STICK_DAMPING_RATIO * np.sqrt(ks * weight_per_bearing_N / gravity_m_s2)
     return [R, spec.mu, mu_slow, spec.velocity_scale_m_s, kn, cn, ks,
-            1.0 if spec.model == "SDM" else 0.0, 1.0 if spec.placement == "upward" else 0.0]
+            1.0 if spec.model == "SDM" else 0.0, 1.0 if spec.placement == "upward" else 0.0, u_ref, cs]
+
+
+_DOFS = ("x", "y", "z", "rz", "ry", "rx")
 
 
 def _rotation(a, b, c):
-    """R = Rz(a)·Ry(b)·Rx(c) and the world axes of the rz, ry, rx joints."""
+    """R = Rz(a)·Ry(b)·Rx(c) (n,3,3) for angle arrays (n,) and the world axes (n,3,3) of the
+    rz, ry, rx joints (axes[:, 0], axes[:, 1], axes[:, 2])."""
     ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
-    Rz = np.array([[ca, -sa, 0], [sa, ca, 0], [0, 0, 1.0]])
-    Ry = np.array([[cb, 0, sb], [0, 1.0, 0], [-sb, 0, cb]])
-    Rx = np.array([[1.0, 0, 0], [0, cc, -sc], [0, sc, cc]])
+    o, z = np.ones_like(a), np.zeros_like(a)
+    Rz = np.stack([np.stack([ca, -sa, z], -1), np.stack([sa, ca, z], -1), np.stack([z, z, o], -1)], -2)
+    Ry = np.stack([np.stack([cb, z, sb], -1), np.stack([z, o, z], -1), np.stack([-sb, z, cb], -1)], -2)
+    Rx = np.stack([np.stack([o, z, z], -1), np.stack([z, cc, -sc], -1), np.stack([z, sc, cc], -1)], -2)
     RzRy = Rz @ Ry
-    return RzRy @ Rx, {"rz": np.array([0, 0, 1.0]), "ry": Rz[:, 1], "rx": RzRy[:, 0]}
+    axes = np.stack([np.stack([z, z, o], -1), Rz[:, :, 1], RzRy[:, :, 0]], 1)
+    return RzRy @ Rx, axes
+
+
+def _rough(P):
+    """Bearings with friction (μ_fast or μ_slow > 0) in a parameter table."""
+    return (P[:, 1] > 0.0) | (P[:, 2] > 0.0)
 
 
 def _dot(a, b):
@@ -103,71 +137,81 @@ class FPSBearings(BearingBank):
     """FPS bearings (LDM or SDM each) under the base body.
 
     Parameters per bearing: R (m), μ_fast, μ_slow, v_ref (m/s), k_n (N/m), c_n (N·s/m),
-    k_s (N/m), sdm (0/1), upward (0/1).  ``com_height_m``: height of the base body's centre
+    k_s (N/m), sdm (0/1), upward (0/1), u_ref (m, unit of the stick state), c_s (N·s/m).
+    A batch (kinematics.copies): bearing k belongs to copy k // (nb/copies) and acts on that
+    copy's base.  ``com_height_m``: height of the base body's centre
     of mass above the isolation plane (the bearing points are at −com_height_m in z)."""
 
     param_names = ("radius_m", "mu", "mu_slow", "v_ref_m_s", "k_n_N_per_m", "c_n_N_s_per_m",
-                   "k_stick_N_per_m", "sdm", "upward")
-    n_states_per_bearing = 3  # anchor [p_x, p_y] (m), SDM spring work (J)
+                   "k_stick_N_per_m", "sdm", "upward", "stick_unit_m", "c_stick_N_s_per_m")
+    n_states_per_bearing = 4  # stick element e/u_ref (2, -), slip flag (0/1), SDM spring work
 
     def __init__(self, kinematics, positions_m, params, names=None, com_height_m: float = 0.0):
-        if getattr(kinematics, "copies", None):
-            raise NotImplementedError("FPS bearings in a batch of building copies")
         super().__init__(kinematics, positions_m, params, names, project_every_step=True)
         self.pb = np.column_stack([self.r, np.full(self.nb, -float(com_height_m))])  # body frame
-        self._q = {d: i for d, i in kinematics.q_index.items()}
-        self._v = {d: kinematics.nq + i for d, i in kinematics.v_index.items()}
+        # per bearing: flat indices into [q; v; 0] (absent DOFs -> the trailing 0) and into
+        # [τ; sink] for x, y, z, rz, ry, rx of the base of its copy (a batch: copy-major)
+        bases = kinematics.copies or [(kinematics.q_index, kinematics.v_index)]
+        per = self.nb // len(bases)
+        nq, nv = kinematics.nq, kinematics.nv
+        self._bases = [({d: i for d, i in qi.items()}, {d: nq + i for d, i in vi.items()}) for qi, vi in bases]
+        self._copy_of = np.arange(self.nb) // per
+        self._iq = np.array([[bases[c][0].get(d, nq + nv) for d in _DOFS] for c in self._copy_of])
+        self._iv = np.array([[nq + bases[c][1][d] if d in bases[c][1] else nq + nv for d in _DOFS]
+                             for c in self._copy_of])
+        self._it = np.array([[bases[c][1].get(d, nv) for d in _DOFS] for c in self._copy_of])
+        self._q, self._v = self._bases[0]
         t = {self._cache.ticket()}
         self.DeclareVectorOutputPort("normal_force", self.nb,
                                      lambda c, o: o.SetFromVector(self._cache.Eval(c)[6]["N"]), t)
         self.DeclareVectorOutputPort("penetration", self.nb,
                                      lambda c, o: o.SetFromVector(self._cache.Eval(c)[6]["delta"]), t)
+        self._witnesses = [
+            self.MakeWitnessFunction(name, WitnessFunctionDirection.kPositiveThenNonPositive,
+                                     lambda c, i=i: self._witness_values(c)[i],
+                                     UnrestrictedUpdateEvent(self._switch_event))
+            for i, name in enumerate(("fps_slip_to_stick", "fps_stick_to_slip"))]
         self.DeclareVectorOutputPort("force_3d", 3 * self.nb,
                                      lambda c, o: o.SetFromVector(self._cache.Eval(c)[6]["F"].ravel()), t)
 
     # ---- kinematics (exact pose of the base) -------------------------------------------
     def kinematics(self, state):
-        """Plan deformation T_xy (nb,2) m, its rate (nb,2) m/s, and the 3-D geometry dict."""
-        g = lambda d, idx: state[idx[d]] if d in idx else 0.0  # noqa: E731
-        t = np.array([g(d, self._q) for d in ("x", "y", "z")])
-        v = np.array([g(d, self._v) for d in ("x", "y", "z")])
-        Rb, axes = _rotation(g("rz", self._q), g("ry", self._q), g("rx", self._q))
-        w = sum(axes[d] * g(d, self._v) for d in ("rz", "ry", "rx"))
-        arm = self.pb @ Rb.T                      # CM -> bearing point P (world)
-        vP = v + _cross(w, arm)
+        """Plan deformation T_xy (nb,2) m, its rate (nb,2) m/s, and the 3-D geometry dict
+        (per bearing, each with the pose of its copy's base)."""
+        se = np.append(state, 0.0)
+        q, v = se[self._iq], se[self._iv]            # (nb, 6): x, y, z, rz, ry, rx
+        t, vt = q[:, :3], v[:, :3]
+        Rb, axes = _rotation(q[:, 3], q[:, 4], q[:, 5])
+        w = axes[:, 0] * v[:, 3:4] + axes[:, 1] * v[:, 4:5] + axes[:, 2] * v[:, 5:6]
+        arm = np.einsum("kij,kj->ki", Rb, self.pb)  # CM -> bearing point P (world)
+        vP = vt + _cross(w, arm)
         T = t + arm - self.pb                     # downward: P − P₀
-        Td = vP
-        arm_c = arm.copy()                        # contact point arm (LDM)
         Q = np.broadcast_to(np.eye(3), (self.nb, 3, 3)).copy()  # dish frame -> world
-        geom = dict(arm_P=arm, w=w, Rb=Rb, axes=axes, t=t)
-        geom.update(T=T, Td=Td, arm_c=arm_c, Q=Q, vP=vP)
-        return T[:, :2].copy(), Td[:, :2].copy(), geom
+        geom = dict(arm_P=arm, w=w, Rb=Rb, axes=axes, t=t, vt=vt, T=T, Td=vP, arm_c=arm.copy(), Q=Q, vP=vP)
+        return T[:, :2].copy(), vP[:, :2].copy(), geom
 
     def _geometry(self, state, P):
         """kinematics() completed for the upward bearings of parameter table P."""
         _, _, g = self.kinematics(state)
         up = P[:, 8] > 0.5
         if np.any(up):
-            Rb, t, w = g["Rb"], g["t"], g["w"]
+            Rb, t, w = g["Rb"][up], g["t"][up], g["w"][up]
             S = self.pb[up]                       # post top, relative to the rest CM
             rS = S - t                            # CM -> S (world)
-            vS = _cross(w, rS) + self._vt(state)  # velocity of the structure at S
+            vS = _cross(w, rS) + g["vt"][up]      # velocity of the structure at S
             Tw = S - (t + g["arm_P"][up])         # S − P (world)
-            g["T"][up] = _F_UP * (Tw @ Rb)        # F·R_bᵀ·(S − P)
-            g["Td"][up] = _F_UP * ((-vS) @ Rb)
+            g["T"][up] = _F_UP * np.einsum("kji,kj->ki", Rb, Tw)     # F·R_bᵀ·(S − P)
+            g["Td"][up] = _F_UP * np.einsum("kji,kj->ki", Rb, -vS)
             g["arm_c"][up] = rS
             g["Q"][up] = Rb * _F_UP               # R_b·F
         return g
-
-    def _vt(self, state):
-        return np.array([state[self._v[d]] if d in self._v else 0.0 for d in ("x", "y", "z")])
 
     # ---- constitutive law ----------------------------------------------------------------
     def _law(self, state, z, P, friction=True):
         """Everything at one state: forces, rates, powers (see module docstring)."""
         g = self._geometry(state, P)
         T, Td = g["T"], g["Td"]
-        R, muf, mus, vref, kn, cn, ks, sdm, up = P.T
+        R, muf, mus, vref, kn, cn, ks, sdm, up, uref, cs = P.T
         sdm = sdm > 0.5
         D = T.copy()
         D[:, 2] -= R
@@ -187,49 +231,24 @@ class FPSBearings(BearingBank):
         # SDM spring N/R on (T_x, T_y)
         spring = np.where(sdm, N / R, 0.0)
         F[:, :2] -= spring[:, None] * T[:, :2]
-        zdot = np.zeros((self.nb, 3))
-        zdot[:, 2] = spring * (T[:, 0] * Td[:, 0] + T[:, 1] * Td[:, 1]) / self.energy_scale_J
+        zdot = np.zeros((self.nb, 4))
+        zdot[:, 3] = spring * (T[:, 0] * Td[:, 0] + T[:, 1] * Td[:, 1]) / self.energy_scale_J
         p_fric = np.zeros(self.nb)
         if friction:
-            b1 = np.zeros((self.nb, 3))
-            b1[:, 0] = 1.0
-            b1 -= n[:, 0:1] * n
-            b1 /= np.linalg.norm(b1, axis=1)[:, None]
-            b2 = _cross(n, b1)
-            A = np.column_stack([z[:, 0], z[:, 1], np.zeros(self.nb)])
-            rho2 = z[:, 0] ** 2 + z[:, 1] ** 2
-            A[:, 2] = np.where(sdm, 0.0, R - np.sqrt(np.maximum(R * R - rho2, 0.0)))
-            e = T - A
-            e2 = np.column_stack([_dot(e, b1), _dot(e, b2)])
-            v2 = np.column_stack([_dot(Tt, b1), _dot(Tt, b2)])
-            speed = np.linalg.norm(Tt, axis=1)
-            mu = muf - (muf - mus) * np.exp(-speed / vref)
-            uy = mu * N / ks
-            uy_rate = np.where(Ntrial > 0, mu * kn * ddelta / ks, 0.0)
-            f2, pd2, p_fric, st = epp_evaluate(e2, v2, np.zeros_like(e2), ks, uy, uy_rate)
-            # no friction (μ = 0 or N = 0): the anchor follows the slider exactly (the flow
-            # direction e/|e| would be round-off noise and wreck the step-size control)
-            free = uy <= 0.0
-            pd2[free] = v2[free]
-            F -= f2[:, 0:1] * b1 + f2[:, 1:2] * b2
-            Adot = pd2[:, 0:1] * b1 + pd2[:, 1:2] * b2
-            zdot[:, :2] = Adot[:, :2]
-            stored = stored + st
-            g.update(b1=b1, b2=b2, e2=e2, uy=uy)
-        stored = stored + z[:, 2] * self.energy_scale_J
+            fr = self._friction(T, Td, n, ddelta, N, z, P)
+            F -= fr["f"][:, 0:1] * fr["b1"] + fr["f"][:, 1:2] * fr["b2"]
+            zdot[:, :2] = fr["sdot"]
+            p_fric = fr["power"]
+            stored = stored + fr["stored"]
+            g.update(fr)
+        stored = stored + z[:, 3] * self.energy_scale_J
         # force on the structure (world) and where it acts
         sign = np.where(up > 0.5, -1.0, 1.0)
         Fw = sign[:, None] * np.einsum("kij,kj->ki", g["Q"], F)
         arm = np.where((sdm | (up < 0.5))[:, None], g["arm_P"], g["arm_c"])
-        tau = np.zeros(self.kin.nv)
-        nq = self.kin.nq
-        for j, dname in enumerate(("x", "y", "z")):
-            if dname in self._v:
-                tau[self._v[dname] - nq] = Fw[:, j].sum()
-        moment = _cross(arm, Fw).sum(axis=0)
-        for dname in ("rz", "ry", "rx"):
-            if dname in self._v:
-                tau[self._v[dname] - nq] = g["axes"][dname] @ moment
+        moment = _cross(arm, Fw)
+        gen = np.column_stack([Fw, np.einsum("kaj,kj->ka", g["axes"], moment)])  # (nb, 6)
+        tau = np.bincount(self._it.ravel(), gen.ravel(), self.kin.nv + 1)[:-1]
         g.update(N=N, delta=delta, ddelta=ddelta, F=Fw, n=n, tau=tau, zdot=zdot,
                  power=float(p_normal.sum() + np.sum(p_fric)), stored=float(stored.sum()))
         return g
@@ -245,47 +264,121 @@ class FPSBearings(BearingBank):
         c = self._cache.Eval(context)
         derivatives.get_mutable_vector().SetFromVector(np.append(c[3], c[4] / self.energy_scale_J))
 
-    def _project_event(self, context, event, state):
+    # ---- friction: stick–slip element (see the module docstring) -----------------------
+    def _friction(self, T, Td, n, ddelta, N, z, P):
+        """Tangential element at the contact: force f (nb,2) it carries in the tangent basis
+        (b1, b2) (the slider gets −f), state rates, dissipated power (W), stored energy (J)."""
+        R, muf, mus, vref, kn, cn, ks, sdm, up, uref, cs = P.T
+        b1 = np.zeros((self.nb, 3))
+        b1[:, 0] = 1.0
+        b1 -= n[:, 0:1] * n
+        b1 /= np.linalg.norm(b1, axis=1)[:, None]
+        b2 = _cross(n, b1)
+        Tt = Td - ddelta[:, None] * n                      # tangential slip velocity
+        v2 = np.column_stack([_dot(Tt, b1), _dot(Tt, b2)])
+        speed = np.hypot(v2[:, 0], v2[:, 1])
+        muN = (muf - (muf - mus) * np.exp(-speed / vref)) * N
+        uy = muN / ks
+        e2 = uref[:, None] * z[:, :2]
+        en = np.hypot(e2[:, 0], e2[:, 1])
+        ehat = np.where(en[:, None] > 1e-12 * uref[:, None], e2 / np.maximum(en, 1e-300)[:, None],
+                        v2 / np.maximum(speed, 1e-300)[:, None])
+        slip = z[:, 2] > 0.5
+        f_stick = ks[:, None] * e2 + cs[:, None] * v2
+        rough = _rough(P)
+        f = np.where(slip[:, None], muN[:, None] * ehat, f_stick) * rough[:, None]
+        along = ehat[:, 0] * v2[:, 0] + ehat[:, 1] * v2[:, 1]
+        # slip: e rotates towards the slip direction on its circle (2-D flow rule), stick: ė = v
+        # (rate |v|/u_y, bounded by 1/SLIP_TURN_TIME_S so that it never sets the step size)
+        rot = (en / np.maximum(np.maximum(uy, speed * SLIP_TURN_TIME_S), 1e-3 * uref))[:, None] * (
+            v2 - along[:, None] * ehat)
+        edot = np.where(slip[:, None], rot, v2)
+        edot[~rough] = 0.0
+        power = np.where(slip, muN * along, cs * speed ** 2) * rough
+        stored = np.where(slip, 0.0, 0.5 * ks * en ** 2) * rough
+        return dict(b1=b1, b2=b2, f=f, sdot=edot / uref[:, None], power=power, stored=stored,
+                    e2=e2, v2=v2, uy=uy, muN=muN, along=along, f_stick=f_stick, slip=slip)
+
+    def _witness_values(self, context):
+        """(w_slip, w_stick): the smallest ê·v_t (m/s) over sliding bearings (sticking when it
+        crosses zero) and the smallest (μN − |f|)/(k_s·u_ref) over sticking bearings
+        (sliding when it crosses zero); +1 where no bearing qualifies."""
+        g = self._cache.Eval(context)[6]
+        P = self.params(context)
+        rough = _rough(P)
+        a = g["along"][rough & g["slip"] & (g["muN"] > 0.0)]
+        b = ((g["muN"] - np.hypot(g["f_stick"][:, 0], g["f_stick"][:, 1])) / (P[:, 6] * P[:, 9]))
+        b = b[rough & ~g["slip"]]
+        return (float(a.min()) if a.size else 1.0), (float(b.min()) if b.size else 1.0)
+
+    event_detection = True
+    """Locate stick–slip transitions with witness functions (error-controlled runs).  False
+    (set by drakeiso.simulate.Runner for fixed-step runs): transitions at step starts only, so
+    a batch of copies takes exactly the steps each copy would take alone."""
+
+    def DoGetWitnessFunctions(self, context):
+        return self._witnesses if self.event_detection else []
+
+    def _switch_event(self, context, event, state):
+        """Stick ↔ slip transitions (witness events, and a per-step check as a safety net).
+        Stick → slip: the stored spring energy ½k_s|e|² is released (booked as dissipated)
+        and ê is set along the stick force k_s·e + c_s·v_t; slip → stick: e = u_y·ê (the
+        force stays μN·ê) and ½k_s·u_y² is taken back from the dissipated energy."""
         P = self.params(context)
         z, x = self._z(context)
-        g = self._law(self._state_port.Eval(context), z, P)
-        e2 = g["e2"]
-        e2p = epp_project(e2, np.zeros_like(e2), g["uy"])  # shift of the anchor, tangent basis
-        if np.any(e2p):
-            dA = e2p[:, 0:1] * g["b1"] + e2p[:, 1:2] * g["b2"]
-            z = z.copy()
-            z[:, :2] += dA[:, :2]
-            x = x.copy()
-            x[: self._nz] = z.ravel()
-            # the slip happens at the friction force k_s·u_y = μN: book its work
-            x[self._nz] += float(np.sum(P[:, 6] * g["uy"] * np.hypot(e2p[:, 0], e2p[:, 1]))) / self.energy_scale_J
-            state.get_mutable_continuous_state().SetFromVector(x)
+        g = self._cache.Eval(context)[6]
+        if "slip" not in g:
+            return
+        ks, uref = P[:, 6], P[:, 9]
+        live = _rough(P)
+        to_stick = live & g["slip"] & (g["muN"] > 0.0) & (g["along"] <= 0.0)
+        ft = np.hypot(g["f_stick"][:, 0], g["f_stick"][:, 1])
+        to_slip = live & ~g["slip"] & (ft >= g["muN"] * (1.0 - 1e-9))
+        if not (np.any(to_stick) or np.any(to_slip)):
+            return
+        z = z.copy()
+        en = np.hypot(g["e2"][:, 0], g["e2"][:, 1])
+        work = np.sum(np.where(to_slip, 0.5 * ks * en ** 2, 0.0))
+        # slip -> stick: e = u_y·ê (just inside the circle, so the stick witness starts positive)
+        e_new = (g["uy"] * (1.0 - 1e-6) / np.maximum(en, 1e-300))[:, None] * g["e2"]
+        z[to_stick, :2] = e_new[to_stick] / uref[to_stick, None]
+        work -= np.sum(np.where(to_stick, 0.5 * ks * (g["uy"] * (1.0 - 1e-6)) ** 2, 0.0))
+        z[to_stick, 2] = 0.0
+        # stick -> slip: the slip starts along the stick force (spring + dashpot)
+        fhat = g["f_stick"] / np.maximum(ft, 1e-300)[:, None]
+        z[to_slip, :2] = (g["uy"][to_slip] / uref[to_slip])[:, None] * fhat[to_slip]
+        z[to_slip, 2] = 1.0
+        x = x.copy()
+        x[: self._nz] = z.ravel()
+        x[self._nz] += work / self.energy_scale_J
+        state.get_mutable_continuous_state().SetFromVector(x)
+
+    _project_event = _switch_event  # the base class's per-step event
 
     # ---- initial conditions ------------------------------------------------------------
-    def _anchors(self, state, z, P):
-        """Anchors for a sliding start (e along the slip velocity) or a push (along T_xy)."""
+    def _stick_states(self, state, z, P):
+        """Friction states for a sliding start (slip, e along the slip velocity) or, at rest,
+        for a push (stick, e = u_y along the push: the friction is fully mobilised)."""
         g = self._law(state, z, P, friction=False)
-        T, n = g["T"], g["n"]
-        mu = P[:, 2]  # static friction: μ(0) = μ_slow
-        uy = mu * g["N"] / P[:, 6]
-        Tt = g["Td"] - g["ddelta"][:, None] * n
-        dirv = Tt.copy()
-        slow = np.linalg.norm(dirv, axis=1) < 1e-9
-        Txy = np.column_stack([T[:, 0], T[:, 1], np.zeros(self.nb)])
-        dirv[slow] = Txy[slow] - _dot(Txy[slow], n[slow])[:, None] * n[slow]
-        nrm = np.linalg.norm(dirv, axis=1)
-        dirv = np.where(nrm[:, None] > 1e-12, dirv / np.maximum(nrm, 1e-300)[:, None], 0.0)
-        A = T - uy[:, None] * dirv
-        out = z.copy()
-        out[:, :2] = A[:, :2]
-        out[:, 2] = 0.0
+        fr = self._friction(g["T"], g["Td"], g["n"], g["ddelta"], g["N"], z, P)
+        T2 = np.column_stack([_dot(g["T"], fr["b1"]), _dot(g["T"], fr["b2"])])
+        v2 = fr["v2"]
+        speed = np.hypot(v2[:, 0], v2[:, 1])
+        moving = speed > 1e-9
+        d = np.where(moving[:, None], v2, T2)
+        dn = np.hypot(d[:, 0], d[:, 1])
+        d = np.where(dn[:, None] > 1e-12, d / np.maximum(dn, 1e-300)[:, None], 0.0)
+        uy = P[:, 2] * g["N"] / P[:, 6]  # static friction μ(0) = μ_slow
+        out = np.zeros((self.nb, 4))
+        out[:, :2] = (uy * (1.0 - 1e-6) / P[:, 9])[:, None] * d
+        out[:, 2] = np.where(moving & _rough(P), 1.0, 0.0)
         return out
 
     def set_push_state(self, context, plant_state):
-        z = self._anchors(plant_state, np.zeros((self.nb, 3)), self.params(context))
+        z = self._stick_states(plant_state, np.zeros((self.nb, 4)), self.params(context))
         context.SetContinuousState(np.append(z.ravel(), 0.0))
 
-    def set_equilibrium(self, context, plant, plant_context, iterations: int = 30):
+    def set_equilibrium(self, context, plant, plant_context, iterations: int = 30, tie=None):
         """Put the base's z, rx, ry (and their rates) where the FPS carry the base.
 
         Velocities: least-squares δ̇ = 0 at every bearing.  Positions: Gauss–Newton on
@@ -294,58 +387,92 @@ class FPSBearings(BearingBank):
         At rest this is the static equilibrium (the penetration that carries the weight), so
         a run at rest stays at rest; with an initial velocity it also carries the
         centripetal part of N (N_t = W + m·v²/R at the vertex), so N(0) is already right.
-        Friction anchors are then set for a sliding start (or a push)."""
+        Friction anchors are then set for a sliding start (or a push).  With a
+        :class:`SuperstructureTie` the upper floors' z are unknowns too (residual: their
+        vertical acceleration relative to the base, zero at rest)."""
         P = self.params(context)
+        nq, ncp = self.kin.nq, len(self._bases)
         vert = [d for d in ("z", "rx", "ry") if d in self._v]
         if not vert:
             return
-        qi = [self._q[d] for d in vert]
-        vi = [self._v[d] for d in vert]
-        nq = self.kin.nq
+        rows = tie.rows if tie is not None else []
+        # unknowns per copy (same order in every copy, so copies are perturbed together:
+        # they are independent, the Jacobian is block diagonal)
+        unk = [[(qi[d], vi[d]) for d in vert] for qi, vi in self._bases]
+        for r in rows:
+            unk[r["copy"]].append((r["zj"][0], nq + r["zj"][1]))
+        res_copy = np.concatenate([self._copy_of, [r["copy"] for r in rows]]).astype(int)
         x = np.concatenate([plant.GetPositions(plant_context), plant.GetVelocities(plant_context)])
-        z0 = np.zeros((self.nb, 3))
+        z0 = np.zeros((self.nb, 4))
 
         def ddelta(xx):
             return self._law(xx, z0, P, friction=False)["ddelta"]
 
-        def fd_jac(fun, xx, idx, h):
+        def block_solve(fun, xx, col, h):
+            """Gauss–Newton step −J⁻¹·f per copy, J by forward differences (col 0: q, 1: v)."""
             f0 = fun(xx)
-            J = np.zeros((len(f0), len(idx)))
-            for j, i in enumerate(idx):
+            n = len(unk[0])
+            J = np.zeros((len(f0), n))
+            for j in range(n):
                 xp = xx.copy()
-                xp[i] += h
+                for c in range(ncp):
+                    xp[unk[c][j][col]] += h
                 J[:, j] = (fun(xp) - f0) / h
-            return f0, J
+            step = np.zeros(ncp * n)
+            for c in range(ncp):
+                m = res_copy[: len(f0)] == c
+                step[c * n:(c + 1) * n] = np.linalg.lstsq(J[m], f0[m], rcond=None)[0]
+            return step
 
-        f0, J = fd_jac(ddelta, x, vi, 1e-6)
-        x[vi] -= np.linalg.lstsq(J, f0, rcond=None)[0]
+        def apply(xx, step, col):
+            n = len(unk[0])
+            for c in range(ncp):
+                for j in range(n):
+                    xx[unk[c][j][col]] -= step[c * n + j]
+
+        # velocities: δ̇ = 0 at every bearing, upper floors moving vertically with the base
+        for r in rows:
+            x[nq + r["zj"][1]] = x[nq + r["zb"][1]]
+        n0 = len(vert)
+        unk_v = [u[:n0] for u in unk]
+        unk, saved = unk_v, unk
+        apply(x, block_solve(ddelta, x, 1, 1e-6), 1)
+        unk = saved
 
         def accel(xx):
             plant.SetPositions(plant_context, xx[:nq])
             plant.SetVelocities(plant_context, xx[nq:])
-            g = self._law(xx, self._anchors(xx, z0, P), P)
+            g = self._law(xx, self._stick_states(xx, z0, P), P)
             rhs = g["tau"] + plant.CalcGravityGeneralizedForces(plant_context) - plant.CalcBiasTerm(plant_context)
+            if tie is not None:
+                rhs = rhs + tie.evaluate(xx, np.zeros(self.kin.nv))[0]
             return np.linalg.solve(plant.CalcMassMatrix(plant_context), rhs)
 
         def ddot_delta(xx):
             vd = accel(xx)
             xdot = np.concatenate([xx[nq:], vd])
             h = 1e-6
-            return (ddelta(xx + h * xdot) - ddelta(xx - h * xdot)) / (2 * h)
+            out = (ddelta(xx + h * xdot) - ddelta(xx - h * xdot)) / (2 * h)
+            return np.concatenate([out, [vd[r["zj"][1]] - vd[r["zb"][1]] for r in rows]])
 
         # start in contact: z from the weight on the summed normal stiffness (N = 0 has no slope)
         plant.SetPositions(plant_context, x[:nq])
-        x[self._q["z"]] += plant.CalcGravityGeneralizedForces(plant_context)[self._v["z"] - nq] / np.sum(P[:, 4])
+        grav = plant.CalcGravityGeneralizedForces(plant_context)
+        for c, (qi, vi) in enumerate(self._bases):
+            weight = grav[vi["z"] - nq] + sum(grav[r["zj"][1]] for r in rows if r["copy"] == c)
+            x[qi["z"]] += weight / np.sum(P[self._copy_of == c, 4])
+            for r in rows:
+                if r["copy"] == c:
+                    x[r["zj"][0]] = x[qi["z"]] + grav[r["zj"][1]] / r["k"]
         R = float(np.min(P[:, 0]))
         for _ in range(iterations):
-            r, J = fd_jac(ddot_delta, x, qi, 1e-9 * R)
-            step = np.linalg.lstsq(J, r, rcond=None)[0]
-            x[qi] -= step
+            step = block_solve(ddot_delta, x, 0, 1e-9 * R)
+            apply(x, step, 0)
             if np.max(np.abs(step)) < 1e-13 * R:
                 break
         plant.SetPositions(plant_context, x[:nq])
         plant.SetVelocities(plant_context, x[nq:])
-        z = self._anchors(x, z0, P)
+        z = self._stick_states(x, z0, P)
         context.SetContinuousState(np.append(z.ravel(), 0.0))
 
 
@@ -357,7 +484,7 @@ def fps_history(building, result) -> dict:
     bank = building.banks["fps"]
     ctx = bank.CreateDefaultContext()
     P = bank.params(ctx)
-    z0 = np.zeros((bank.nb, 3))
+    z0 = np.zeros((bank.nb, 4))
     out = {k: [] for k in ("N", "delta", "T", "pendular")}
     for x in result.plant_state:
         g = bank._law(x, z0, P, friction=False)
@@ -387,3 +514,114 @@ def uplift_intervals(time_s, N, tol_N: float = 0.0) -> list:
             iv.append((float(start), float(time_s[-1])))
         out.append(iv)
     return out
+
+
+# ---- FPS under a flexible superstructure -----------------------------------------------
+TIE_OMEGA_RAD_S = 2.0 * np.pi * 70.0
+"""Angular frequency of the vertical tie of each upper floor to the base, rad/s (about the
+bearings' normal mode with the default k_n, so it does not cost integrator steps)."""
+
+TIE_DAMPING_RATIO = 0.3
+"""Damping of the tie, ratio of critical for the floor's mass alone (1.0 overdamps the
+relative vertical mode of two floors and its real eigenvalue sets the explicit step)."""
+
+
+class SuperstructureTie(LeafSystem):
+    """Carries the floors above the base on the FPS when the superstructure is flexible.
+
+    READING (the condensed superstructure of the model file has plan DOFs only): each upper
+    floor j gets a vertical DOF z_j, tied to the rigid vertical motion of the base under it
+    by a stiff spring–dashpot (k_j = m_j·ω², c_j = 2·ζ·m_j·ω, ω = TIE_OMEGA_RAD_S,
+    ζ = TIE_DAMPING_RATIO):
+
+        Δ_j = z_j − (z_b − ry_b·d_x + rx_b·d_y),   d = (X_j + u_j) − (X_b + u_b)  (plan, m)
+        τ = −(k_j·Δ_j + c_j·Δ̇_j)·∂Δ_j/∂q
+
+    so the weight m_j·(g + üg_z) and the vertical inertia of every floor reach the bearings
+    (N_t includes the whole building's centripetal term of the LDM), with the P-Δ moment of
+    the floor's weight (its lever d moves with the plan displacements).  The overturning
+    moment of the storey shears, f_j = stiffness force on floor j (input, N), acts on the
+    base's rocking DOFs: M_y = −Σ h_j·f_jx, M_x = +Σ h_j·f_jy (h_j = height of floor j above
+    the base's centre of mass, m).  Rocking inertia of the upper floors and the horizontal
+    motion h_j·ry_b that rigid rocking would add to them are neglected (the compliant normal
+    law keeps rocking at ~δ/B ~ 1e-5 rad); the work of the overturning couple on that rocking
+    has no kinematic counterpart in the plan DOFs and is booked with the dissipated energy
+    (so it shows, and the energy balance stays closed).
+    Ports: inputs ``plant_state``, ``stiffness_force`` (nv); outputs ``generalized_force``,
+    ``stored_energy`` (J); continuous state: dissipated energy (units of energy_scale_J)."""
+
+    def __init__(self, layout, model, omega_rad_s: float = TIE_OMEGA_RAD_S):
+        super().__init__()
+        self.nq, self.nv = layout.nq, layout.nv
+        self.energy_scale_J = 1.0
+        rows = []
+        for c in range(layout.n_copies):
+            base = layout.body_of(c, 0)
+            bd = layout.body_dofs[base]
+            for f in range(1, len(model.floors)):
+                j = layout.body_of(c, f)
+                if j == base:
+                    continue
+                dj = layout.body_dofs[j]
+                m = layout.body_mass_kg[j]
+                rows.append(dict(copy=c, zj=dj["z"], zb=bd["z"], xj=dj.get("x"), yj=dj.get("y"), xb=bd.get("x"),
+                                 yb=bd.get("y"), rx=bd.get("rx"), ry=bd.get("ry"),
+                                 X=layout.body_com_m[j][:2] - layout.body_com_m[base][:2],
+                                 h=layout.body_com_m[j][2] - layout.body_com_m[base][2],
+                                 k=m * omega_rad_s ** 2, c=2.0 * TIE_DAMPING_RATIO * m * omega_rad_s))
+        self.rows = rows
+        self._x = self.DeclareVectorInputPort("plant_state", self.nq + self.nv)
+        self._f = self.DeclareVectorInputPort("stiffness_force", self.nv)
+        self.DeclareContinuousState(1)
+        self._cache = self.DeclareCacheEntry(
+            "tie_evaluation", ValueProducer(allocate=lambda: AbstractValue.Make(None), calc=self._calc),
+            {self.all_sources_ticket()})
+        t = {self._cache.ticket()}
+        self.DeclareVectorOutputPort("generalized_force", self.nv,
+                                     lambda c, o: o.SetFromVector(self._cache.Eval(c)[0]), t)
+        self.DeclareVectorOutputPort("stored_energy", 1, lambda c, o: o.SetFromVector([self._cache.Eval(c)[1]]), t)
+
+    def evaluate(self, x, fstiff):
+        """(τ (nv) N/N·m, stored J, dissipated power W, Δ per floor m)."""
+        q, v = x[: self.nq], x[self.nq:]
+        Q = lambda i: q[i[0]] if i is not None else 0.0  # noqa: E731
+        V = lambda i: v[i[1]] if i is not None else 0.0  # noqa: E731
+        tau = np.zeros(self.nv)
+        stored = power = 0.0
+        deltas = []
+        for r in self.rows:
+            d = r["X"] + np.array([Q(r["xj"]) - Q(r["xb"]), Q(r["yj"]) - Q(r["yb"])])
+            ry, rx = Q(r["ry"]), Q(r["rx"])
+            J = {r["zj"]: 1.0, r["zb"]: -1.0}
+            for key, val in ((r["ry"], d[0]), (r["rx"], -d[1]), (r["xj"], ry), (r["xb"], -ry),
+                             (r["yj"], -rx), (r["yb"], rx)):
+                if key is not None:
+                    J[key] = J.get(key, 0.0) + val
+            delta = Q(r["zj"]) - (Q(r["zb"]) - ry * d[0] + rx * d[1])
+            ddot = sum(val * v[key[1]] for key, val in J.items())
+            F = r["k"] * delta + r["c"] * ddot
+            for key, val in J.items():
+                tau[key[1]] -= F * val
+            stored += 0.5 * r["k"] * delta ** 2
+            power += r["c"] * ddot ** 2
+            deltas.append(delta)
+            # overturning couple of the storey shear at floor j
+            for key, fi, sgn in ((r["ry"], r["xj"], -1.0), (r["rx"], r["yj"], 1.0)):
+                if key is not None and fi is not None:
+                    M = sgn * r["h"] * fstiff[fi[1]]
+                    tau[key[1]] += M
+                    power -= M * v[key[1]]
+        return tau, stored, power, np.array(deltas)
+
+    def _calc(self, context, value):
+        value.set_value(self.evaluate(self._x.Eval(context), self._f.Eval(context)))
+
+    def DoCalcTimeDerivatives(self, context, derivatives):
+        derivatives.get_mutable_vector().SetAtIndex(0, self._cache.Eval(context)[2] / self.energy_scale_J)
+
+    def dissipated_energy(self, state_vector) -> float:
+        return float(state_vector[0]) * self.energy_scale_J
+
+    def vertical_dofs(self):
+        """Velocity indices of the upper floors' z DOFs."""
+        return [r["zj"][1] for r in self.rows]

@@ -10,15 +10,17 @@ from drakeiso.errors import InputError
 
 
 def identify(model_path, dataset_path, spec_path, out_dir, resume=False, workers=None, weights=None,
-             stop_after_generations=None, errors=True, plots=True):
-    """Python API of the command: returns an IdentificationResult (None if stopped early)."""
+             stop_after_generations=None, errors=True, plots=True, tests=None):
+    """Python API of the command: returns an IdentificationResult (None if stopped early).
+
+    ``tests``: names of the dataset's tests to use (default: all)."""
     from drakeiso.identify.core import run_identification
     from drakeiso.identify.stage1 import ProblemFactory, load_problem_inputs
 
-    _, _, ds, params, opts = load_problem_inputs(model_path, dataset_path, spec_path)  # checks first
+    _, _, ds, params, opts = load_problem_inputs(model_path, dataset_path, spec_path, tests)  # checks first
     if weights:
         opts.weights.update(weights)
-    factory = ProblemFactory(str(model_path), str(dataset_path), str(spec_path))
+    factory = ProblemFactory(str(model_path), str(dataset_path), str(spec_path), tests)
     if weights:
         factory = _WeightedFactory(factory, dict(opts.weights))
     res = run_identification(factory, params, opts, out_dir, resume=resume, workers=workers,
@@ -58,7 +60,8 @@ def plot_fit(problem, values, out: Path):
         for i, c in enumerate(names):
             ax = axes[i, 0]
             ax.plot(tt, meas[:, i], "k", lw=0.6, label="measured")
-            ax.plot(tt, pred[t.name][: len(tt), i], "r", lw=0.6, label="simulated")
+            n = min(len(tt), len(pred[t.name]))  # the fit window
+            ax.plot(tt[:n], pred[t.name][:n, i], "r", lw=0.6, label="simulated")
             ax.set_ylabel(f"{c}\n[m/s²]", fontsize=8)
             ax.grid(alpha=0.3)
         axes[0, 0].legend(loc="upper right", fontsize=8)
@@ -87,8 +90,9 @@ def cmd_identify(args) -> int:
     out = args.out or args.resume
     if not out:
         raise InputError(None, "--out", "give --out DIR (or --resume DIR)")
+    tests = [t.strip() for t in args.tests.split(",")] if args.tests else None
     res = identify(args.model, args.dataset, args.params, out, resume=bool(args.resume),
-                   workers=args.workers, weights=_parse_weights(args.weights))
+                   workers=args.workers, weights=_parse_weights(args.weights), tests=tests)
     print(json.dumps({"parameters": res.parameters, "standard_errors": res.standard_errors,
                       "objective": res.objective, "evaluations": res.evaluations,
                       "wall_time_s": round(res.wall_time_s, 1)}, indent=2))
@@ -104,4 +108,5 @@ def register(sub):
     p.add_argument("--resume", metavar="DIR", help="continue an interrupted run in DIR")
     p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
     p.add_argument("--weights", help="channel weights, e.g. 01=1,02=0.5")
+    p.add_argument("--tests", help="comma-separated test names to use (default: all)")
     p.set_defaults(func=cmd_identify)

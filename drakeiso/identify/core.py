@@ -14,9 +14,15 @@ every generation, so ``resume`` continues an interrupted run with no lost work a
 at the same result as an uninterrupted run.  Candidates of a generation are evaluated in
 parallel worker processes.
 
+Polish (optional, ``polish_iterations``): Levenberg–Marquardt on the same residuals from
+the best CMA-ES point (:func:`least_squares_polish`); deterministic, so resuming still ends
+at the uninterrupted result.
+
 Standard errors: Gauss–Newton at the optimum, cov = s²·(JᵀJ)⁻¹ with J the Jacobian of the
-residuals normalised per channel by their RMS (forward differences), inflated by
-N/N_eff = f_s/(2·f_lp) when a low-pass makes neighbouring residuals correlated.
+residuals normalised per channel by their RMS (forward differences, all steps simulated
+in one batch), inflated by N/N_eff = f_s/(2·f_lp) when a low-pass makes neighbouring
+residuals correlated.  Channels of weight 0 are left out; other weights do not enter (each
+channel is already whitened by its own residual RMS).
 """
 from __future__ import annotations
 
@@ -82,8 +88,10 @@ class Objective:
         return Fit(J, nr)
 
     def whitened(self, predictions: dict, scale: dict) -> np.ndarray:
-        """Residuals divided by per-channel RMS ``scale`` (from the optimum), stacked."""
-        return np.concatenate([(self.residuals(k, p) / scale[k]).ravel() for k, p in predictions.items()])
+        """Residuals divided by per-channel RMS ``scale`` (from the optimum), stacked; the
+        channels of weight 0 (left out of the objective) are left out here too."""
+        return np.concatenate([(self.residuals(k, p) / scale[k])[:, self.w[k] > 0].ravel()
+                               for k, p in predictions.items()])
 
     def effective_fraction(self) -> float:
         return min(1.0, 2 * self.fc / self.fs) if self.fc > 0 else 1.0
@@ -185,7 +193,7 @@ def cma_search(evaluate, x0, params, opts, out_dir: Path, resume: bool, stop_aft
             pop = base_pop * 2 ** st.restart
             st.es = cma.CMAEvolutionStrategy(list(x0), opts.sigma0, {
                 "seed": opts.seed + 1000 * st.restart, "popsize": pop, "bounds": [0.0, 1.0],
-                "verbose": -9, "tolfun": opts.tol_fun, "tolx": 1e-8,
+                "verbose": -9, "tolfun": opts.tol_fun, "tolx": opts.tol_x,
                 "maxfevals": max(opts.max_evaluations - st.evaluations, pop)})
         es = st.es
         t0 = time.time()
@@ -225,16 +233,96 @@ def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objectiv
         scale[k] = np.maximum(np.sqrt(np.mean(r ** 2, axis=0)), 1e-12 * np.sqrt(objective.var[k]))
     e0 = objective.whitened(base, scale)
     J = np.zeros((len(e0), len(values)))
+    steps = []
     for j, p in enumerate(params):
         h = 1e-4 * (p.upper - p.lower)
         v = values.copy()
         v[j] = v[j] + h if v[j] + h <= p.upper else v[j] - h
-        J[:, j] = (objective.whitened(problem.predict(v), scale) - e0) / (v[j] - values[j])
+        steps.append(v)
+    many = getattr(problem, "predict_many", None)  # one batched simulation when available
+    preds = many(steps) if many is not None else [problem.predict(v) for v in steps]
+    for j, (v, pr) in enumerate(zip(steps, preds)):
+        J[:, j] = (objective.whitened(pr, scale) - e0) / (v[j] - values[j])
     try:
         cov = np.linalg.pinv(J.T @ J) / objective.effective_fraction()
     except np.linalg.LinAlgError:
         return np.full(len(values), np.nan)
     return np.sqrt(np.clip(np.diag(cov), 0, None))
+
+
+def _weighted_residuals(objective: Objective, predictions: dict) -> np.ndarray:
+    """e with ‖e‖² = J: residuals scaled by √(w_c / (N·var_c)), stacked."""
+    out = []
+    for k, p in predictions.items():
+        r = objective.residuals(k, p)
+        out.append((r * np.sqrt(objective.w[k] / (len(r) * objective.var[k]))).ravel())
+    return np.concatenate(out)
+
+
+def least_squares_polish(problem, params, x0: np.ndarray, iterations: int, h: float = 1e-4):
+    """Levenberg–Marquardt on the weighted residuals, in the normalised [0, 1] space.
+
+    Each iteration simulates one batch: x + h·e_j (forward-difference Jacobian, steps
+    reversed at the upper bound) and the three steps (JᵀJ + μ·diag JᵀJ) δ = −Jᵀe for
+    μ ∈ {μ/10, μ, 10μ}; the best of them is kept if it lowers J, else μ grows 100-fold.
+    Stops when J improves by less than 1e-9 relatively.  Returns (x, J, evaluations)."""
+    from drakeiso.errors import InputError
+    from drakeiso.identify.params import values_of
+
+    def simulate(xs):
+        preds = [None] * len(xs)
+        ok = []
+        for i, x in enumerate(xs):
+            try:
+                problem.model_for(values_of(params, x))
+                ok.append(i)
+            except InputError:
+                pass
+        if ok:
+            try:
+                for i, pr in zip(ok, problem.predict_many([values_of(params, xs[i]) for i in ok])):
+                    preds[i] = pr
+            except RuntimeError:
+                pass
+        return preds
+
+    x = np.clip(np.asarray(x0, float), 0.0, 1.0)
+    e = _weighted_residuals(problem.objective, simulate([x])[0])
+    f, mu, evals = float(e @ e), 1e-3, 1
+    n = len(x)
+    for _ in range(iterations):
+        steps = []
+        for j in range(n):
+            xj = x.copy()
+            xj[j] += h if x[j] + h <= 1.0 else -h
+            steps.append(xj)
+        preds = simulate(steps)
+        if any(p is None for p in preds):
+            break
+        J = np.column_stack([(_weighted_residuals(problem.objective, p) - e) / (s[j] - x[j])
+                             for j, (s, p) in enumerate(zip(steps, preds))])
+        A, g = J.T @ J, J.T @ e
+        trials = []
+        for m in (mu / 10, mu, mu * 10):
+            try:
+                d = np.linalg.solve(A + m * np.diag(np.maximum(np.diag(A), 1e-12)), -g)
+            except np.linalg.LinAlgError:
+                continue
+            trials.append((m, np.clip(x + d, 0.0, 1.0)))
+        tp = simulate([t for _, t in trials])
+        evals += n + len(trials)
+        fs = [float(_weighted_residuals(problem.objective, p) @ _weighted_residuals(problem.objective, p))
+              if p is not None else math.inf for p in tp]
+        i = int(np.argmin(fs)) if fs else 0
+        if not fs or fs[i] >= f:
+            mu *= 100
+            continue
+        improvement = (f - fs[i]) / f
+        mu, x, f = trials[i][0], trials[i][1], fs[i]
+        e = _weighted_residuals(problem.objective, tp[i])
+        if improvement < 1e-9:
+            break
+    return x, f, evals
 
 
 @dc.dataclass
@@ -274,13 +362,19 @@ def run_identification(factory, params, opts, out_dir, resume=False, workers=Non
             return None
         prob = ev.problem()
     t0 = time.time()
-    best = values_of(params, st.best_x)
+    best_x, evaluations = st.best_x, st.evaluations
+    if opts.polish_iterations > 0:
+        x, f, n = least_squares_polish(prob, params, st.best_x, opts.polish_iterations)
+        evaluations += n
+        if f < st.best_f:
+            best_x = x
+    best = values_of(params, best_x)
     fit = prob.objective.fit(prob.predict(best))
     se = gauss_newton_errors(prob, best, params, prob.objective) if errors else np.full(len(best), np.nan)
     res = IdentificationResult(
         parameters={p.name: float(v) for p, v in zip(params, best)},
         standard_errors={p.name: float(s) for p, s in zip(params, se)},
-        objective=fit.objective, nrmse=fit.nrmse, evaluations=st.evaluations,
+        objective=fit.objective, nrmse=fit.nrmse, evaluations=evaluations,
         generations=st.generations, restarts=st.restart, wall_time_s=st.wall_s + (time.time() - t0),
         history=st.history)
     atomic_write_json(out_dir / "result.json", res.as_dict())

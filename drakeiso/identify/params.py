@@ -53,14 +53,27 @@ class IdentifyOptions:
     popsize: int = 0
     """Initial population (0: CMA-ES default 4 + 3 ln n); doubled at each restart (IPOP)."""
     restarts: int = 2
+    polish_iterations: int = 0
+    """Levenberg–Marquardt iterations on the residuals after the CMA-ES search (0: none);
+    each costs one batched simulation of n + 4 candidates (forward-difference Jacobian and
+    three damping values).  The objective is a sum of squares, so near the optimum this
+    converges much faster than the evolution strategy."""
     max_evaluations: int = 4000
     tol_fun: float = 1e-10
+    tol_x: float = 1e-8
+    """Stop a CMA-ES run when its steps are below this, in the normalised [0, 1] space
+    (1e-4: a parameter is pinned to 1e-4 of its search range)."""
     lowpass_hz: float = 0.0
     """Zero-phase low-pass of simulated AND measured signals before comparison (0: none).
     With a rigid-superstructure model on real data, a cut-off below the first
     superstructure frequency keeps the post-release burst out of the fit."""
     skip_s: float = 0.0
     """Seconds after the release left out of the objective."""
+    fit_window_s: float = 0.0
+    """End of the fit window, s after the start of each record (0: the whole record); the
+    candidates are simulated up to there only.  A release test of the Solarino building is
+    at rest again ~10 s after the release: the quiet tail of a 30 s record holds only noise
+    and costs two thirds of the simulation."""
     weights: typing.Dict[str, float] = dc.field(default_factory=dict)
     """Channel weights (default 1)."""
     step_s: float = 0.002
@@ -142,6 +155,9 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
     spec = load_typed_yaml(path, SpecFile, "parameter spec")
     if not spec.parameters:
         raise InputError(path, "parameters", "no parameters to identify")
+    for fld in ("lowpass_hz", "skip_s", "fit_window_s", "step_s"):
+        if not getattr(spec.options, fld) >= 0:
+            raise InputError(path, f"options.{fld}", f"must be >= 0, got {getattr(spec.options, fld)}")
     out, names = [], set()
     for i, p in enumerate(spec.parameters):
         fld = f"parameters[{i}]"

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from pydrake.systems.analysis import SimulatorConfig
 
-from drakeiso.diagram import MakeIsolatedBuildingDiagram, _bank_specs
+from drakeiso.diagram import MakeIsolatedBuildingDiagram, _arm, _bank_specs
 from drakeiso.errors import InputError
 from drakeiso.identify.core import Objective
 from drakeiso.identify.params import TEST_U0_PATH, load_spec, set_path
@@ -80,9 +80,12 @@ class DiagramProblem:
     ground-motion test gets its own (its input differs)."""
 
     def __init__(self, model_path, dataset_path, spec_path, tests=None):
+        self._setup(Path(model_path), *load_problem_inputs(model_path, dataset_path, spec_path, tests))
+
+    def _setup(self, model_path: Path, mspec, model, dataset, params, opts):
+        """Build from loaded objects (drakeiso.diagnose builds problems in memory)."""
         self.model_path = Path(model_path)
-        self.mspec, self.model, self.dataset, self.params, self.opts = load_problem_inputs(
-            model_path, dataset_path, spec_path, tests)
+        self.mspec, self.model, self.dataset, self.params, self.opts = mspec, model, dataset, params, opts
         o = self.opts
         self.config = (SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=o.step_s,
                                        use_error_control=False, publish_every_time_step=False)
@@ -96,7 +99,11 @@ class DiagramProblem:
         self.groups += [[t] for t in self.dataset.tests if t.kind == "ground_motion"]
         self._runners = {}
         fs = self.dataset.tests[0].sample_rate_hz
-        self.objective = Objective({t.name: self._measured(t) for t in self.dataset.tests}, fs,
+        # fit window: the first n_fit samples of each test (options.fit_window_s; 0: all)
+        self.n_fit = {t.name: (min(t.n_samples, int(round(o.fit_window_s * fs)) + 1)
+                               if o.fit_window_s > 0 else t.n_samples) for t in self.dataset.tests}
+        self.objective = Objective({t.name: self._measured(t)[: self.n_fit[t.name]]
+                                    for t in self.dataset.tests}, fs,
                                    {t.name: self._channels(t) for t in self.dataset.tests},
                                    o.lowpass_hz, o.skip_s, o.weights)
 
@@ -138,9 +145,14 @@ class DiagramProblem:
             r = self._runner(g, nc)
             b = r.building
             nt = len(tests)
+            base_com = b.layout.body_com_m[0][:2]
             for kind, bank in b.banks.items():
                 rows = np.concatenate([np.tile(np.array(r[kind][2]), (nt, 1)) for r in rows_of])
                 bank.set_params(r.subcontext(bank), rows)
+                if hasattr(bank, "set_arms"):  # bearing positions (e.g. an eccentricity) per candidate
+                    arms = [np.array([_arm(m, m.bearings[i], base_com) for i in ro[kind][1]])
+                            for m, ro in zip(models, rows_of)]
+                    bank.set_arms(r.subcontext(bank), np.concatenate([np.tile(a, (nt, 1)) for a in arms]))
             if b.stiffness is not None:
                 for ci, m in enumerate(models):
                     for ti in range(nt):
@@ -152,13 +164,13 @@ class DiagramProblem:
                     e = _excitation(t)
                     exc.append(dc.replace(e, initial_displacement_m=u0[t.name]) if t.name in u0 else e)
             r.excitations = exc
-            duration = max(float(t.time_s[-1] - t.time_s[0]) for t in tests)
+            duration = max((self.n_fit[t.name] - 1) * t.dt_s for t in tests)
             res = r.run(duration, tests[0].dt_s, energy=False)
             for ci in range(nc):
                 for ti, t in enumerate(tests):
                     c = ci * nt + ti
                     cols = [c * ns + names.index(ch) for ch in self._channels(t)]
-                    out[ci][t.name] = res.sensor_accelerations_m_s2[: t.n_samples, cols]
+                    out[ci][t.name] = res.sensor_accelerations_m_s2[: self.n_fit[t.name], cols]
         return out
 
     def predict(self, values) -> dict:

@@ -24,6 +24,12 @@ Two solvers behind one API (:class:`Stage2Model.predict`):
     derivative is the first-order hold of the samples; error-controlled RK5 stopped at every
     sample time.
 
+Input between samples (a reading the paper leaves open): the first-order hold of the samples
+misses (2πf·h)²/8 of a component at f — 25 % at the 45 Hz top mode for 200 Hz data, which
+biased λc by 1.6 % on a synthetic release; ``upsample=q`` first interpolates the samples by
+a not-a-knot cubic spline onto an h/q grid (both paths then hold that grid).
+:func:`identify_stage2` uses q = 5: λk within 0.003 %, λc within 0.1 % at 200 Hz.
+
 :func:`identify_stage2` fits λk, λc (Section 6 of seed 000) with CMA-ES (IPOP restarts).
 """
 from __future__ import annotations
@@ -33,6 +39,7 @@ import math
 import time
 
 import numpy as np
+import scipy.interpolate
 import scipy.linalg
 import scipy.signal
 
@@ -207,9 +214,16 @@ class Stage2Model:
             rad/s²), e.g. :attr:`BaseMotion.acceleration`.
         sensors: names of the upper-floor sensors to predict (default: every horizontal
             sensor above the base, model order).
+        upsample: input interpolation.  1: the first-order hold (piecewise-linear) of the
+            samples drives the model.  q > 1: the samples are interpolated by a not-a-knot
+            cubic spline onto a grid q times finer, whose first-order hold drives the model
+            (outputs at the original samples).  The hold's error on a component of
+            frequency f is ~(2πf·h)²/8 (h the input step): 25 % at the 45 Hz top mode of
+            Solarino for 200 Hz data, which biases λc; the spline's is ~(2πf·h)⁴/384.
     """
 
-    def __init__(self, model: BuildingModel, base_accel_time_s, base_accel, sensors=None):
+    def __init__(self, model: BuildingModel, base_accel_time_s, base_accel, sensors=None,
+                 upsample: int = 1):
         if model.rigid or len(model.floors) < 2:
             raise ValueError("stage 2 needs a flexible model with floors above the base")
         self.model = model
@@ -220,6 +234,16 @@ class Stage2Model:
         self.h = float(steps.mean())
         if np.max(np.abs(steps - self.h)) > 1e-6 * self.h:
             raise ValueError("stage 2 needs uniformly sampled input")
+        self.q = int(upsample)
+        if self.q < 1:
+            raise ValueError(f"upsample must be a positive integer, got {upsample}")
+        if self.q == 1:
+            self.t_in, self.ab_in, self.h_in = self.t, self.ab, self.h
+        else:
+            n = len(self.t)
+            self.t_in = self.t[0] + np.arange((n - 1) * self.q + 1) * (self.h / self.q)
+            self.ab_in = scipy.interpolate.CubicSpline(self.t, self.ab, axis=0)(self.t_in)
+            self.h_in = self.h / self.q
         by_name = {s.name: s for s in model.sensors}
         if sensors is None:
             sensors = [s.name for s in model.sensors
@@ -236,17 +260,18 @@ class Stage2Model:
         self.w2_unit = w2  # ω_{1,n}² (λk = 1), rad²/s²
         self.phi = phi  # mass-normalised
         self.gamma = phi.T @ self.L  # (nm, nd) modal participation of ü_b
-        self.f_modal = self.ab @ self.gamma.T  # (n, nm) modal forces (per unit modal mass)
+        self.f_modal = self.ab_in @ self.gamma.T  # (n_in, nm) modal forces (per unit modal mass)
         self.SPhi = self.S @ phi
-        self.y_qs = self.ab @ (self.S @ self.R).T  # quasi-static part of the readings
+        self.y_qs = self.ab_in[:: self.q] @ (self.S @ self.R).T  # quasi-static part of the readings
 
     # -------------------------------------------------------------------- modal path
     def response(self, lambda_k: float, lambda_c: float) -> Stage2Response:
         """Dynamic response u, u̇, ü of Eq. 5 (modal, exact for the first-order hold)."""
         k, c = self._modal_coefficients(lambda_k, lambda_c)
-        r = _modal_foh_filter(k, c, self.f_modal, self.h, ("disp", "vel", "acc"))
+        r = _modal_foh_filter(k, c, self.f_modal, self.h_in, ("disp", "vel", "acc"))
         P = self.phi.T
-        return Stage2Response(self.t, r["disp"] @ P, r["vel"] @ P, r["acc"] @ P, self.R)
+        q = self.q
+        return Stage2Response(self.t, r["disp"][::q] @ P, r["vel"][::q] @ P, r["acc"][::q] @ P, self.R)
 
     def _modal_coefficients(self, lambda_k, lambda_c):
         a = self.model.damping_coefficient(lambda_k, lambda_c)
@@ -256,7 +281,7 @@ class Stage2Model:
         """(n, n_sensors) predicted absolute accelerations (m/s²) of :attr:`sensor_names`."""
         if method == "modal":
             k, c = self._modal_coefficients(lambda_k, lambda_c)
-            acc = _modal_foh_filter(k, c, self.f_modal, self.h, ("acc",))["acc"]
+            acc = _modal_foh_filter(k, c, self.f_modal, self.h_in, ("acc",))["acc"][:: self.q]
             return acc @ self.SPhi.T + self.y_qs
         if method == "drake":
             return self._predict_drake(lambda_k, lambda_c, **kw)
@@ -290,8 +315,8 @@ class Stage2Model:
         stiff = builder.AddSystem(CondensedStiffness(layout, self.K, lambda_k, lambda_c,
                                                      m.damping_convention))
         builder.Connect(plant.get_state_output_port(), stiff.get_input_port())
-        vb, ub = foh_integrals(self.t, self.ab)
-        traj = PiecewisePolynomial.CubicHermite(self.t, ub.T, vb.T)
+        vb, ub = foh_integrals(self.t_in, self.ab_in)
+        traj = PiecewisePolynomial.CubicHermite(self.t_in, ub.T, vb.T)
         src = builder.AddSystem(TrajectorySource(traj, output_derivative_order=2))
         src.set_name("base_motion")
         a = m.damping_coefficient(lambda_k, lambda_c)
@@ -320,7 +345,7 @@ class Stage2Model:
         diagram, plant, layout = self.build_drake_diagram(lambda_k, lambda_c)
         sim = Simulator(diagram)
         ApplySimulatorConfig(SimulatorConfig(integration_scheme=integration_scheme,
-                                             accuracy=accuracy, max_step_size=self.h,
+                                             accuracy=accuracy, max_step_size=self.h_in,
                                              use_error_control=True,
                                              publish_every_time_step=False), sim)
         ctx = sim.get_mutable_context()
@@ -378,7 +403,7 @@ def identify_stage2(model: BuildingModel, test=None, *, time_s=None, base_accel=
                     bounds_lambda_k=(0.02, 5.0), bounds_lambda_c=(1e-4, 0.5),
                     x0=None, sigma0: float = 1.0, seed: int = 1, popsize: int | None = None,
                     runs: int = 4, max_evals_per_run: int = 1500, method: str = "modal",
-                    t_range=None) -> Stage2Result:
+                    t_range=None, upsample: int = 5) -> Stage2Result:
     """Identify λk, λc from the upper-floor channels with CMA-ES (ask/tell, IPOP).
 
     Either ``test`` (a :class:`drakeiso.io.dataset.TestData`: base motion from its base
@@ -390,7 +415,7 @@ def identify_stage2(model: BuildingModel, test=None, *, time_s=None, base_accel=
     ``x0`` (default: geometric mid-point of the bounds) with step ``sigma0`` (natural-log
     units); each of the ``runs`` runs doubles the population (IPOP) and starts from a
     seeded random point.  Objective: :func:`stage2_objective`.  ``t_range`` (s, s) limits
-    the fitted window.
+    the fitted window.  ``upsample``: input interpolation of :class:`Stage2Model`.
     """
     import cma
 
@@ -405,7 +430,7 @@ def identify_stage2(model: BuildingModel, test=None, *, time_s=None, base_accel=
     if time_s is None or base_accel is None or measured is None or channels is None:
         raise ValueError("give a test or time_s, base_accel, measured and channels")
     measured = np.asarray(measured, float)
-    s2 = Stage2Model(model, time_s, base_accel, sensors=channels)
+    s2 = Stage2Model(model, time_s, base_accel, sensors=channels, upsample=upsample)
     sel = slice(None)
     if t_range is not None:
         tt = np.asarray(time_s)

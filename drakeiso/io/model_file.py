@@ -196,6 +196,10 @@ class LumpedDeviceSpec:
     model of seed 000).  ρ > 0: the device is split into four equal quarters at
     (±ρ/√2, ±ρ/√2) from the centre of mass, so it keeps its translational law and gains the
     torsional stiffness k·ρ² of a bearing layout with polar radius of gyration ρ (m)."""
+    eccentricity_m: typing.List[float] = dc.field(default_factory=lambda: [0.0, 0.0])
+    """Plan offset [e_x, e_y] of the device's centre of stiffness (and of its friction) from
+    the centre of mass it acts at, m (default: none).  With e_y ≠ 0 a release along x twists
+    the building (torsion through stiffness eccentricity); reading ours, not the paper's."""
 
 
 @dc.dataclass
@@ -577,7 +581,9 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
         raise InputError(file, "isolation", "give either lumped or bearings, not both")
     if iso.lumped is not None:
         L = iso.lumped
-        com = floors[0].com_m  # "one lumped device at the base centre of mass" (the base floor)
+        # "one lumped device at the base centre of mass" (the base floor), plus an optional
+        # stiffness eccentricity
+        com = floors[0].com_m + _plan_point(file, "isolation.lumped.eccentricity_m", L.eccentricity_m)
         hyst = _resolve_hysteresis(file, "isolation.lumped.hysteresis", L.hysteresis, total_mass) \
             if L.hysteresis else None
         k0 = hyst.k0 if hyst else None

@@ -1,6 +1,7 @@
 # Stage 1 of seed 000 (Section 2): rigid superstructure, lumped THM + CCFM isolation device,
 # one shared parameter set for all release tests plus one u0 per test.  Bounds bracket
-# Table 1 by a factor of about 2.
+# Table 1 by a factor of about 2.  Starting point: the model file's values (u0: the
+# dataset's nominal release amplitudes) unless a parameter gives `initial`.
 parameters:
   - {name: u_y, path: isolation.lumped.hysteresis.u_y_m, lower: 0.005, upper: 0.04, scale: log}
   - {name: u_B, path: isolation.lumped.hysteresis.u_B_m, lower: 0.04, upper: 0.16, scale: log}
@@ -12,8 +13,32 @@ parameters:
 options:
   seed: 1
   superstructure: rigid
-  # the rigid model cannot follow the post-release burst of a flexible superstructure
-  # (first fixed-base mode 4.5 Hz): compare below 2 Hz so the burst does not bias the fit.
+  # The rigid model cannot follow the post-release burst of the flexible superstructure
+  # (first fixed-base mode 4.5 Hz, ~0.12 damping): simulated and measured signals are both
+  # low-passed at 2 Hz (zero-phase, 4th order: the 4.5 Hz burst is attenuated ~650x, the
+  # 0.4-0.6 Hz isolation response untouched), so the burst does not bias the fit.
   lowpass_hz: 2.0
-  restarts: 2
+  # ... and the first 0.5 s are left out: at the release the base slab alone takes the
+  # isolation force (first sample 3.3x the rigid-model value), and the zero-phase filter
+  # anchors its edge padding on that sample, so the filtered burst reaches ~0.3 s in; the
+  # 4.5 Hz mode itself decays by 1/e in 1/(ζω) = 0.3 s.
+  skip_s: 0.5
+  # The building is at rest again ~9 s after the release: fit (and simulate) 10 s.
+  fit_window_s: 10.0
+  # Y channels: a rigid building released along x does not turn in this model (08, 13 are
+  # zero); sensor 07 is turned from Y (tests 1-5) to X (tests 6-8) between tests, and one
+  # model file holds one orientation: leave these three out of stage 1.
+  weights: {"07": 0.0, "08": 0.0, "13": 0.0}
+  # Fixed RK3 step of the search (= the 200 Hz sample interval); the integration error
+  # at the truth is NRMSE ~1.5e-3, well below a 2 % parameter error.
+  step_s: 0.005
+  # Candidates share one batched diagram per worker, so a generation of 20 costs little
+  # more than one of 10 (2 workers).
+  popsize: 20
+  sigma0: 0.25
+  tol_x: 1.0e-4
+  restarts: 1
+  # Levenberg-Marquardt on the residuals from the best CMA-ES point (a sum of squares:
+  # converges in a few iterations where the evolution strategy crawls)
+  polish_iterations: 15
   max_evaluations: 3000

@@ -1,0 +1,45 @@
+"""``drakeiso diagnose MODEL.yaml DATASET.yaml --out DIR``: what the model gets wrong, why,
+what fixes it (drakeiso.diagnose.core)."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+
+def diagnose(model_path, dataset_path, out_dir, options=None, quiet=False, plots=True):
+    """Python API of the command: run the diagnosis and write DIR/diagnosis.json,
+    DIR/report.md and its figures; returns the Diagnosis."""
+    from drakeiso.diagnose.core import Diagnoser, load_inputs
+    from drakeiso.diagnose.report import write_report
+
+    load_inputs(model_path, dataset_path)  # every input check before any output or fitting
+    # (a re-run with the same inputs and options resumes from DIR/checkpoint)
+    diag = Diagnoser(options, log=None if quiet else (lambda s: print(s, flush=True)),
+                     checkpoint_dir=Path(out_dir) / "checkpoint").fit(model_path, dataset_path)
+    write_report(diag, out_dir, title=Path(dataset_path).stem, plots=plots)
+    return diag
+
+
+def cmd_diagnose(args) -> int:
+    from drakeiso.diagnose.core import DiagnoseOptions
+
+    opts = DiagnoseOptions(max_rounds=args.max_rounds, max_candidates=args.max_candidates, step_s=args.step)
+    diag = diagnose(args.model, args.dataset, args.out, opts, quiet=args.quiet)
+    acc = [f for f in diag.findings if f.accepted]
+    print(json.dumps({"principal_effect": diag.principal,
+                      "accepted": [{"effect": f.effect, "gain": round(f.gain, 4)} for f in acc],
+                      "baseline_nrmse": round(diag.baseline["nrmse"], 5), "final_nrmse": round(diag.final["nrmse"], 5),
+                      "report": str(Path(args.out) / "report.md")}, indent=2))
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("diagnose", help="find what the model gets wrong, name the cause, extend the model")
+    p.add_argument("model", help="building model YAML")
+    p.add_argument("dataset", help="dataset manifest YAML (release tests)")
+    p.add_argument("--out", required=True, help="output folder (diagnosis.json, report.md, PNGs)")
+    p.add_argument("--max-rounds", type=int, default=3, help="forward-selection rounds (default 3)")
+    p.add_argument("--max-candidates", type=int, default=3, help="extensions fitted per round (default 3)")
+    p.add_argument("--step", type=float, default=0.005, help="fixed integration step of the fits, s")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_diagnose)

@@ -1,0 +1,376 @@
+"""The diagnosis: fit the baseline, read the residual's evidence, extend, measure the gain.
+
+Estimator shape (scikit-learn / pysindy): ``Diagnoser(options).fit(model_path,
+dataset_path)`` returns a :class:`Diagnosis` (plain object; ``to_dict`` is the
+``diagnosis.json`` schema); ``predict(test)`` gives the final model's channels.
+
+Forward selection, per round:
+ 1. evidence (drakeiso.diagnose.evidence) ranks the extensions that apply to the current
+    rung; the ``max_candidates`` best, and any with score ≥ ``always_fit_score``, are fitted
+    (Levenberg–Marquardt from the current optimum, drakeiso.diagnose.problem);
+ 2. each fitted candidate's gain is measured on held-out tests (leave-one-test-out,
+    drakeiso.diagnose.problem.held_out_residuals) against the current rung's held-out
+    residual: gain = 1 − NRMSE_after/NRMSE_before;
+ 3. significance against the noise: z = Σ(r_before² − r_after²) / (2·sqrt(Σ σ²(r_before −
+    r_after)²)) over the held-out residuals (σ the white-noise level of each channel,
+    drakeiso.diagnose.problem.noise_sigma): the improvement in units of what noise alone
+    could give two models that differ by r_before − r_after.  Accepted if z ≥ ``z_min``,
+    gain ≥ ``min_gain``, the improvement is positive on average over time blocks of
+    ``block_s`` (block z > 0) and the BIC (N ln(RSS/N) + p ln N over the in-sample residual
+    samples) decreases.  With one test the same checks run on in-sample residuals;
+ 4. a refinement (velocity_dependent_friction ⊃ coulomb_friction) is preferred to the
+    simpler effect only if it is itself significant against the simpler fitted model;
+ 5. the accepted finding with the largest gain is applied and the next round starts, until
+    nothing significant is left or the residual is white at the noise level
+    (excess over noise < ``white_excess``).
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+import hashlib
+import math
+import pickle
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drakeiso.diagnose.evidence import evidence, whiteness, inputs_of
+from drakeiso.diagnose.ladder import EXTENSIONS, Context, baseline
+from drakeiso.diagnose.problem import ORIENTATION, Fitter, held_out_residuals
+from drakeiso.errors import InputError
+from drakeiso.io.atomic import atomic_write_bytes
+from drakeiso.io.dataset import check_uniform_sampling, load_dataset
+from drakeiso.io.model_file import _load_spec, model_from_spec
+from drakeiso.modal import modal_analysis
+
+
+@dc.dataclass
+class DiagnoseOptions:
+    """Settings of a diagnosis (units in the names)."""
+
+    step_s: float = 0.005
+    """Fixed RK3 step of the fits, s (lowered per rung to 1.5/ω_max of its stiffest mode)."""
+    max_candidates: int = 3
+    always_fit_score: float = 0.5
+    max_rounds: int = 3
+    max_iter: int = 6
+    search_generations: int = 10
+    """CMA-ES generations (population 8) before LM when fitting a candidate extension."""
+    min_gain: float = 0.03
+    """Smallest held-out relative NRMSE gain of an accepted finding (-)."""
+    z_min: float = 3.0
+    block_s: float = 1.0
+    white_excess: float = 0.07
+    """Residual excess over the noise power (-) below which nothing is left to explain: an
+    extension that removed all of it would gain at most 1 − 1/√(1 + excess) < ``min_gain``."""
+
+
+@dc.dataclass
+class Finding:
+    effect: str
+    evidence: str
+    extension: str
+    nrmse_before: float
+    nrmse_after: float
+    gain: float
+    accepted: bool
+    score: float = 0.0
+    z: float = 0.0
+    delta_bic: float = 0.0
+    in_sample_nrmse_after: float = 0.0
+    params: dict = dc.field(default_factory=dict)
+    round: int = 0
+    held_out: bool = True
+
+
+@dc.dataclass
+class Diagnosis:
+    """Result of :meth:`Diagnoser.fit` (plain object)."""
+
+    baseline: dict
+    findings: list
+    final: dict
+    rounds: list
+    features: dict
+    wall_time_s: float
+    simulations: int
+    fits: dict = dc.field(default_factory=dict, repr=False)  # name -> (Fitter, FitResult)
+
+    @property
+    def principal(self) -> str:
+        acc = [f for f in self.findings if f.accepted]
+        return acc[0].effect if acc else "none"
+
+    def to_dict(self) -> dict:
+        return {"baseline": self.baseline, "findings": [dc.asdict(f) for f in self.findings], "final": self.final,
+                "principal_effect": self.principal, "rounds": self.rounds, "features": self.features,
+                "wall_time_s": self.wall_time_s, "simulations": self.simulations}
+
+
+def _rung_step(rung, model_path, step_s):
+    """Fixed step resolving the rung's stiffest mode (ω h ≤ 1.5) at its parameter bounds."""
+    spec = rung.spec
+    if spec.superstructure.model != "flexible":
+        return step_s
+    import copy
+    s = copy.deepcopy(spec)
+    for p in rung.params:
+        if p.path == "superstructure.lambda_k":
+            s.superstructure.lambda_k = p.upper
+    m = model_from_spec(s, Path(model_path))
+    w = 2 * math.pi * float(np.max(modal_analysis(m, fixed_base=True).frequencies_hz))
+    return min(step_s, 1.5 / w)
+
+
+def _block_z(before: dict, after: dict, fs: float, block_s: float) -> float:
+    sums = []
+    nb = max(1, int(round(block_s * fs)))
+    for k in before:
+        d = np.sum(before[k] ** 2 - after[k] ** 2, axis=1)
+        for i in range(0, len(d) - nb + 1, nb):
+            sums.append(float(np.sum(d[i:i + nb])))
+    sums = np.array(sums)
+    if len(sums) < 3 or np.std(sums) == 0:
+        return 0.0
+    return float(np.mean(sums) / (np.std(sums, ddof=1) / math.sqrt(len(sums))))
+
+
+def _noise_z(before: dict, after: dict, sigma: dict) -> float:
+    """Held-out improvement against the noise: with r = e + d (e white noise of std σ per
+    channel, d the model error), Σ(r_b² − r_a²) = Σ(d_b² − d_a²) + 2Σe·(d_b − d_a), whose
+    noise part has standard deviation 2·sqrt(Σ σ²(r_b − r_a)²)."""
+    num, var = 0.0, 0.0
+    for k in before:
+        num += float(np.sum(before[k] ** 2 - after[k] ** 2))
+        var += float(np.sum((sigma[k] ** 2) * (before[k] - after[k]) ** 2))
+    return num / (2.0 * math.sqrt(var)) if var > 0 else 0.0
+
+
+def _nrmse(res: dict) -> float:
+    return float(np.sqrt(np.mean(np.concatenate([np.mean(v ** 2, axis=0) for v in res.values()]))))
+
+
+def load_inputs(model_path, dataset_path):
+    """Model spec, validated model and dataset; every check before any fitting."""
+    model_path = Path(model_path)
+    spec = _load_spec(model_path)
+    model = model_from_spec(spec, model_path)
+    ds = load_dataset(dataset_path, known_channels=set(model.sensor_names()),
+                      ignored_channels=set(model.ignored_channels))
+    check_uniform_sampling(ds)
+    for i, t in enumerate(ds.tests):
+        if t.kind != "release":
+            raise InputError(dataset_path, f"tests[{i}].kind", f"diagnosis handles release tests; "
+                             f"test {t.name!r} is {t.kind}")
+        known = [c for c in t.channel_names if c in set(model.sensor_names())]
+        if not known:
+            raise InputError(dataset_path, f"tests[{i}].file", f"test {t.name!r} has no channel of the model "
+                             f"(model sensors: {model.sensor_names()})")
+        if t.n_samples < 50:
+            raise InputError(dataset_path, f"tests[{i}].file", f"test {t.name!r} has {t.n_samples} samples; "
+                             "a diagnosis needs at least 50")
+    rates = {round(t.sample_rate_hz, 6) for t in ds.tests}
+    if len(rates) > 1:
+        raise InputError(dataset_path, "tests", f"tests are sampled at different rates {sorted(rates)} Hz")
+    return spec, model, ds
+
+
+class Diagnoser:
+    """``fit(model, dataset)`` → :class:`Diagnosis`; see the module docstring."""
+
+    def __init__(self, options: DiagnoseOptions | None = None, log=print, checkpoint_dir=None):
+        """``checkpoint_dir``: every fit (and held-out evaluation) is stored there, keyed by
+        a hash of the inputs, the rung and the options, so an interrupted diagnosis resumes
+        without refitting what it had finished."""
+        self.o = options or DiagnoseOptions()
+        self.log = log or (lambda *a, **k: None)
+        self.checkpoint_dir = Path(checkpoint_dir) if checkpoint_dir else None
+
+    # -- pieces ---------------------------------------------------------------------------
+    def _key(self, tag, rung, starts, search=0):
+        h = hashlib.sha256(self.input_hash.encode())
+        h.update(repr((tag, dc.asdict(self.o), rung.spec, search, [dc.astuple(p) for p in rung.params],
+                       [np.round(np.asarray(s, float), 12).tolist() for s in (starts or [rung.values])])).encode())
+        return h.hexdigest()[:24]
+
+    def _cached(self, key, compute):
+        if self.checkpoint_dir is None:
+            return compute()
+        path = self.checkpoint_dir / f"{key}.pkl"
+        if path.exists():
+            try:
+                return pickle.loads(path.read_bytes())
+            except Exception:  # noqa: BLE001 - a damaged entry is recomputed
+                pass
+        value = compute()
+        atomic_write_bytes(path, pickle.dumps(value))
+        return value
+
+    def _fit(self, rung, starts=None, search=0):
+        f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s))
+
+        def run():
+            r = f.fit(starts=starts, max_iter=self.o.max_iter, search_generations=search)
+            return r, f.simulations
+        r, n = self._cached(self._key("fit", rung, starts, search), run)
+        self.simulations += n
+        return f, r
+
+    def _held_out(self, fitter, fit):
+        def run():
+            n0 = fitter.simulations
+            return held_out_residuals(fitter, fit), fitter.simulations - n0
+        ho, n = self._cached(self._key("held_out", fit.rung, [fit.rung.values]), run)
+        self.simulations += n
+        return ho if ho is not None else fit.residuals
+
+    @staticmethod
+    def _bic(fit):
+        N = fit.r.size
+        rss = max(float(fit.r @ fit.r), 1e-300)
+        return N * math.log(rss / N) + len(fit.rung.params) * math.log(N)
+
+    def _describe(self, rung) -> str:
+        parts = ["flexible superstructure" if rung.spec.superstructure.model == "flexible" else "rigid superstructure"]
+        L = rung.spec.isolation.lumped
+        if L is not None:
+            parts.append(f"{L.hysteresis.model} isolation")
+            if L.friction is not None:
+                parts.append("velocity-dependent friction" if "velocity_dependent_friction" in rung.effects
+                             else f"{L.friction.model} friction")
+            if "torsion" in rung.effects:
+                parts.append("eccentric device")
+        else:
+            kinds = {b.fps.model for b in rung.spec.isolation.bearings if b.fps is not None}
+            if kinds:
+                parts.append("/".join(sorted(kinds)) + " pendulum bearings")
+            if any(b.fps is not None and b.fps.mu > 0 for b in rung.spec.isolation.bearings):
+                parts.append("friction")
+            if "torsion" in rung.effects:
+                parts.append("mass eccentricity")
+        ori = [p.path[len(ORIENTATION):] for p in rung.params if p.path.startswith(ORIENTATION)]
+        if ori:
+            parts.append("corrected orientation of " + ", ".join(ori))
+        return ", ".join(parts)
+
+    def _summary(self, fitter, fit, ho=None):
+        params = {}
+        for p, v in zip(fit.rung.params, fit.rung.values):
+            params[p.name] = math.degrees(v) if p.path.startswith(ORIENTATION) else float(v)
+        return {"model": self._describe(fit.rung), "effects": list(fit.rung.effects), "nrmse": fit.nrmse,
+                "held_out_nrmse": _nrmse(ho) if ho is not None else None,
+                "params": params, "param_units": {p.name: _unit(p) for p in fit.rung.params},
+                "channel_nrmse": fitter.res.channel_nrmse(fit.residuals)}
+
+    # -- the estimator --------------------------------------------------------------------
+    def fit(self, model_path, dataset_path) -> Diagnosis:
+        t0 = time.time()
+        self.model_path = Path(model_path)
+        self.file_spec, self.file_model, self.ds = load_inputs(model_path, dataset_path)
+        h = hashlib.sha256(Path(model_path).read_bytes() + Path(dataset_path).read_bytes())
+        for t in self.ds.tests:
+            h.update(np.ascontiguousarray(t.accelerations_m_s2).tobytes())
+        self.input_hash = h.hexdigest()
+        self.simulations = 0
+        ctx = Context.of(self.file_spec, self.ds, self.model_path)
+        fs = self.ds.tests[0].sample_rate_hz
+        rung = baseline(self.file_spec, ctx)
+        self.nominal = rung.named()  # documented values (and nominal u0) of the baseline
+        self.log(f"baseline: {rung.description}; fitting {len(rung.params)} coordinates")
+        fitter, fit = self._fit(rung)
+        ho = self._held_out(fitter, fit)
+        base = self._summary(fitter, fit, ho)
+        fits = {"baseline": (fitter, fit)}
+        self.log(f"baseline NRMSE {fit.nrmse:.4f} (held out {_nrmse(ho):.4f}), {self.simulations} simulations")
+        findings, rounds, feats0 = [], [], None
+        for rd in range(1, self.o.max_rounds + 1):
+            ev, feats = evidence(fit, fitter, ctx, self.file_model)
+            feats0 = feats0 or {k: dc.asdict(v) for k, v in ev.items()} | {"residual": feats}
+            white = feats["whiteness"]["excess_over_noise"]
+            ranked = sorted((e for e in ev.values() if EXTENSIONS[e.effect].applies(fit.rung, ctx)),
+                            key=lambda e: -e.score)
+            rounds.append({"round": rd, "excess_over_noise": white,
+                           "ranking": [{"effect": e.effect, "score": e.score, "evidence": e.text} for e in ranked]})
+            self.log(f"round {rd}: excess over noise {white:.3f}; ranking "
+                     + ", ".join(f"{e.effect} {e.score:.2f}" for e in ranked))
+            if white < self.o.white_excess:
+                break
+            chosen = [e for i, e in enumerate(ranked) if i < self.o.max_candidates or e.score >= self.o.always_fit_score]
+            chosen = [e for e in chosen if e.score > 0.02]
+            # a refinement is fitted together with the effect it refines
+            for e in list(chosen):
+                ref = EXTENSIONS[e.effect].refines
+                if ref and ref in ev and ref not in [c.effect for c in chosen] and EXTENSIONS[ref].applies(fit.rung, ctx):
+                    chosen.append(ev[ref])
+            results = {}
+            for e in chosen:
+                ext = EXTENSIONS[e.effect]
+                try:
+                    r_c = ext.extend(fit.rung, ctx, e.hint)
+                except InputError:
+                    continue
+                # two starts: the current optimum (which may have bent to mimic the missing
+                # effect) and the documented values, each with the new coordinates' start
+                nominal = r_c.values.copy()
+                for i, p in enumerate(r_c.params):
+                    if p.name in self.nominal:
+                        nominal[i] = self.nominal[p.name]
+                f_c, fit_c = self._fit(r_c, starts=ext.starts(r_c, [r_c.values, nominal], ctx),
+                                       search=self.o.search_generations)
+                # held-out tests only for candidates that are significant in sample (a
+                # held-out gain is not larger than the in-sample one)
+                gain_in = 1.0 - fit_c.nrmse / max(fit.nrmse, 1e-300)
+                screened = gain_in >= self.o.min_gain and _noise_z(fit.residuals, fit_c.residuals,
+                                                                   f_c.res.sigma) >= self.o.z_min
+                ho_c = self._held_out(f_c, fit_c) if screened else fit_c.residuals
+                gain = 1.0 - _nrmse(ho_c) / max(_nrmse(ho if screened else fit.residuals), 1e-300)
+                ref_res = ho if screened else fit.residuals
+                z = _noise_z(ref_res, ho_c, f_c.res.sigma)
+                zb = _block_z(ref_res, ho_c, fs, self.o.block_s)
+                dbic = self._bic(fit_c) - self._bic(fit)
+                ok = screened and gain >= self.o.min_gain and z >= self.o.z_min and zb > 0 and dbic < 0
+                results[e.effect] = (e, f_c, fit_c, ho_c, gain, z, dbic, ok, zb, screened)
+                self.log(f"  {e.effect}: NRMSE {fit_c.nrmse:.4f}, held out {_nrmse(ho):.4f} -> {_nrmse(ho_c):.4f} "
+                         f"(gain {gain:+.3f}, z {z:.1f}, block z {zb:.1f}, dBIC {dbic:.0f}) "
+                         f"{'significant' if ok else ''}")
+            # refinements must beat what they refine
+            for eff, res in list(results.items()):
+                ref = EXTENSIONS[eff].refines
+                if res[7] and ref in results and results[ref][7]:
+                    z_ref = _noise_z(results[ref][3], res[3], res[1].res.sigma)
+                    g_ref = 1.0 - _nrmse(res[3]) / max(_nrmse(results[ref][3]), 1e-300)
+                    if not (z_ref >= self.o.z_min and g_ref >= self.o.min_gain):
+                        results[eff] = res[:7] + (False,) + res[8:]
+                        self.log(f"  {eff} not better than {ref} (gain {g_ref:+.3f}, z {z_ref:.1f})")
+            ranked_res = sorted(results.values(), key=lambda r: -r[4])
+            accepted = [r for r in ranked_res if r[7]]
+            for r in ranked_res:
+                e, f_c, fit_c, ho_c, gain, z, dbic, ok, zb, screened = r
+                is_acc = bool(accepted) and r is accepted[0]
+                before = _nrmse(ho) if screened else fit.nrmse
+                findings.append(Finding(e.effect, e.text, EXTENSIONS[e.effect].text, before, _nrmse(ho_c), gain,
+                                        is_acc, e.score, z, dbic, fit_c.nrmse,
+                                        self._summary(f_c, fit_c)["params"], rd, screened and len(self.ds.tests) > 1))
+            if not accepted:
+                break
+            e, fitter, fit, ho = accepted[0][0], accepted[0][1], accepted[0][2], accepted[0][3]
+            fits[e.effect] = (fitter, fit)
+            self.log(f"  accepted {e.effect}: {self._describe(fit.rung)}")
+        # accepted first (strongest gain first), then the rest by gain
+        findings.sort(key=lambda f: (not f.accepted, -f.gain))
+        final = self._summary(fitter, fit, ho)
+        fits["final"] = (fitter, fit)
+        return Diagnosis(base, findings, final, rounds, feats0 or {}, time.time() - t0, self.simulations, fits)
+
+
+def _unit(p) -> str:
+    path = p.path
+    if path.startswith(ORIENTATION):
+        return "deg"
+    for suffix, unit in (("_Hz", "Hz"), ("_N_per_m", "N/m"), ("_m_s", "m/s"), ("_m", "m"), ("_m[", "m"),
+                         ("lambda_k", "-"), ("lambda_c", "s"), ("mu", "-"), ("slow_to_fast", "-"),
+                         ("initial_displacement", "m")):
+        if suffix in path:
+            return unit
+    return "-"

@@ -1,0 +1,350 @@
+"""The model ladder: the baseline a diagnosis starts from, and one extension per effect.
+
+Baseline (issue "diagnosis"): the simplest model consistent with the model file — rigid
+superstructure, bilinear hysteresis (BHM) for rubber, SDM for pendulum bearings, no
+friction, no eccentricity, sensors exactly as documented.  Fitted: the hysteresis
+(u_y, f0/k0, f1/k1; or the pendulum radius R) and one release amplitude u0 per test.
+
+Each :class:`Extension` adds the physics of one effect of the vocabulary (REFERENCE.md) to
+a rung and declares the new coordinates with bounds and a starting value.  Readings that
+are ours (documented here because the papers do not fix them):
+
+* ``superstructure_flexibility``: the model file's condensed stiffness, free λk (log,
+  0.05–3) and λc (log, 1e-4–0.3 s), C as the file's damping_convention says.
+* ``torsion``: a stiffness eccentricity e of the lumped device perpendicular to the release
+  direction (m, ±15 % of the sensor plan extent), plus the torsional radius ρ when the
+  file gives none; for bearing layouts, a mass eccentricity (all floors' centres of mass
+  shifted by e).
+* ``coulomb_friction``: CCFM slider friction F = k0·u_d0 (u_d0 log 0.3–30 mm), or the FPS
+  friction coefficient μ of all pendulum bearings (log 0.005–0.3).
+* ``velocity_dependent_friction``: friction μ(v) = μ_fast − (μ_fast − μ_slow)·e^(−|v|/v_ref)
+  (drakeiso.bearings.friction / fps); refines ``coulomb_friction``.
+* ``trilinear_hysteresis``: BHM → THM with free u_B and f2 (k2).
+* ``large_deformation``: SDM → LDM for every pendulum bearing (no new coordinate).
+* ``sensor_orientation``: the angle φ of ONE channel's sensitive axis in the plan relative
+  to its metadata (a flip is φ = π, a swapped axis ±π/2); the channel is the one whose
+  residual tracks its own or its perpendicular prediction best (evidence).
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from drakeiso.diagnose.problem import ORIENTATION, Rung
+from drakeiso.errors import InputError
+from drakeiso.identify.params import TEST_U0_PATH, Parameter
+from drakeiso.io.model_file import FrictionSpec, HysteresisSpec, model_from_spec
+
+EFFECTS = ("none", "superstructure_flexibility", "torsion", "coulomb_friction", "trilinear_hysteresis",
+           "large_deformation", "velocity_dependent_friction", "sensor_orientation")
+
+
+def P(name, path, lower, upper, initial, log=False, test=None) -> Parameter:
+    lo, hi = float(lower), float(upper)
+    init = min(max(float(initial), lo + 1e-9 * (hi - lo)), hi - 1e-9 * (hi - lo))
+    return Parameter(name, path, lo, hi, log, test, init)
+
+
+def _fps_indices(spec):
+    return [i for i, b in enumerate(spec.isolation.bearings) if b.fps is not None]
+
+
+def _tied(spec, idx, field):
+    return ";".join(f"isolation.bearings[{i}].{field}" for i in idx)
+
+
+@dc.dataclass
+class Context:
+    """What the extensions need to know about the building and the tests."""
+
+    file_spec: object  # the model file's ModelSpec, untouched
+    tests: list  # TestData
+    release_direction: np.ndarray  # dominant plan direction of the releases (unit)
+    plan_extent_m: float  # largest plan distance between sensors, m
+    max_u0_m: float
+    model_path: object = None
+
+    @staticmethod
+    def of(file_spec, dataset, model_path=None):
+        d = np.zeros(2)
+        for t in dataset.tests:
+            if t.direction is not None:
+                d += np.abs(np.asarray(t.direction, float)[:2]) * (t.initial_displacement_m or 1.0)
+        d = d / np.linalg.norm(d) if np.linalg.norm(d) > 0 else np.array([1.0, 0.0])
+        pos = np.array([s.position_m for s in file_spec.sensors]) if file_spec.sensors else np.zeros((1, 2))
+        ext = float(np.max(np.ptp(pos, axis=0))) if len(pos) > 1 else 10.0
+        u0 = [t.initial_displacement_m for t in dataset.tests if t.initial_displacement_m]
+        return Context(file_spec, list(dataset.tests), d, max(ext, 1.0), max(u0) if u0 else 0.1, model_path)
+
+
+def _u0_params(ctx):
+    out = []
+    for t in ctx.tests:
+        if t.kind != "release":
+            continue
+        u = t.initial_displacement_m or 0.1
+        out.append(P(f"u0[{t.name}]", TEST_U0_PATH, 0.5 * u, 1.6 * u, u, test=t.name))
+    return out
+
+
+def _lumped_hyst_paths(h: HysteresisSpec):
+    """(attribute, is_frequency) per slope i = 0, 1, 2 of a lumped hysteresis spec."""
+    return [(f"f{i}_Hz", True) if getattr(h, f"f{i}_Hz") else (f"k{i}_N_per_m", False) for i in range(3)]
+
+
+def baseline(file_spec, ctx: Context) -> Rung:
+    """The simplest rung consistent with the model file (module docstring)."""
+    spec = copy.deepcopy(file_spec)
+    spec.superstructure.model = "rigid"
+    iso = spec.isolation
+    params = []
+    if iso.lumped is not None:
+        L = iso.lumped
+        L.friction = None
+        L.eccentricity_m = [0.0, 0.0]
+        h = L.hysteresis
+        if h is None:
+            raise InputError(spec.name, "isolation.lumped.hysteresis", "diagnosis needs a rubber-bearing "
+                             "hysteresis in the lumped device")
+        (a0, f0), (a1, _), _ = _lumped_hyst_paths(h)
+        k0 = getattr(h, a0)
+        if h.model.lower() == "linear":
+            setattr(h, a1, k0 * (0.8 if f0 else 0.64))
+            h.u_y_m = h.u_y_m or 0.01
+        k1 = getattr(h, a1) or k0 * (0.8 if f0 else 0.64)
+        setattr(h, a1, k1)
+        h.model = "BHM"
+        for a in ("f2_Hz", "k2_N_per_m"):
+            setattr(h, a, 0.0)
+        h.u_B_m = 0.0
+        base = "isolation.lumped.hysteresis."
+        unit = "Hz" if f0 else "N/m"
+        span = (0.6, 1.6) if f0 else (0.36, 2.6)
+        params += [P("u_y", base + "u_y_m", 0.2 * h.u_y_m, 5 * h.u_y_m, h.u_y_m, log=True),
+                   P(a0.split("_")[0], base + a0, span[0] * k0, span[1] * k0, k0),
+                   P(a1.split("_")[0], base + a1, span[0] * k1, span[1] * k1, k1)]
+        del unit
+    else:
+        keep = []
+        for b in iso.bearings:
+            b.friction = None
+            if b.hysteresis is not None:
+                if b.hysteresis.model.upper() == "THM":
+                    b.hysteresis.model = "BHM"
+                    b.hysteresis.k2_N_per_m = 0.0
+                    b.hysteresis.u_B_m = 0.0
+            if b.fps is not None:
+                b.fps.model = "SDM"
+                b.fps.mu = 0.0
+                b.fps.mu_slow = -1.0
+            if b.hysteresis or b.fps or b.viscous_N_s_per_m:
+                keep.append(b)
+        iso.bearings = keep
+        fps = _fps_indices(spec)
+        if fps:
+            R = iso.bearings[fps[0]].fps.radius_m
+            params.append(P("R", _tied(spec, fps, "fps.radius_m"), 0.5 * R, 2.0 * R, R, log=True))
+        hyst = [i for i, b in enumerate(iso.bearings) if b.hysteresis is not None]
+        if hyst:
+            params.append(P("u_y", _tied(spec, hyst, "hysteresis.u_y_m"), 0.2 * iso.bearings[hyst[0]].hysteresis.u_y_m,
+                            5 * iso.bearings[hyst[0]].hysteresis.u_y_m, iso.bearings[hyst[0]].hysteresis.u_y_m, log=True))
+    params += _u0_params(ctx)
+    return Rung(spec, params, np.array([p.initial for p in params]), (), "rigid superstructure, "
+                + ("bilinear (BHM) isolation" if iso.lumped is not None else "SDM pendulum / BHM bearings")
+                + ", no friction, no eccentricity")
+
+
+# ----------------------------------------------------------------------------------------
+@dc.dataclass
+class Extension:
+    """Adds one effect's physics to a rung; ``refines``: the simpler effect it contains."""
+
+    effect: str
+    text: str
+    refines: str = ""
+    scan: tuple = ()
+    """(parameter, relative factors of its start) tried as starting points in one batch:
+    the extensions' objectives are not convex in these (phase of a burst, sign of an
+    eccentricity, size of a friction force)."""
+
+    def applies(self, rung: Rung, ctx: Context) -> bool:
+        return self.effect not in rung.effects and getattr(self, "_applies_" + self.effect)(rung, ctx)
+
+    def extend(self, rung: Rung, ctx: Context, hint=None) -> Rung:
+        return getattr(self, "_extend_" + self.effect)(rung, ctx, hint)
+
+    def starts(self, rung: Rung, bases, ctx: Context) -> list:
+        """Starting vectors: each base vector × the scan factors of the scanned parameter
+        (torsion: absolute eccentricities, fractions of the plan extent)."""
+        if not self.scan:
+            return list(bases)
+        pat, factors = self.scan
+        names = [p.name for p in rung.params]
+        idx = [i for i, n in enumerate(names) if any(n == q or (q.endswith("*") and n.startswith(q[:-1]))
+                                                     for q in pat.split("|"))]
+        if not idx:
+            return list(bases)
+        i = idx[0]
+        p = rung.params[i]
+        out = []
+        for b in bases:
+            for f in factors:
+                v = np.array(b, float)
+                v[i] = f * ctx.plan_extent_m if pat.startswith("e_") else f * b[i]
+                v[i] = min(max(v[i], p.lower), p.upper)
+                out.append(v)
+        return out
+
+    # superstructure flexibility ---------------------------------------------------------
+    def _applies_superstructure_flexibility(self, rung, ctx):
+        ss = ctx.file_spec.superstructure
+        return bool(ss.stiffness_file) and len(ctx.file_spec.floors) > 1 and rung.spec.superstructure.model == "rigid"
+
+    def _extend_superstructure_flexibility(self, rung, ctx, hint):
+        spec = copy.deepcopy(rung.spec)
+        ss = spec.superstructure
+        ss.model = "flexible"
+        lk = ss.lambda_k
+        lc = ss.lambda_c if ss.lambda_c > 0 else 0.01
+        if hint:  # λk from the measured burst: superstructure frequencies scale with √λk
+            from drakeiso.diagnose.problem import apply_paths
+            from drakeiso.modal import modal_analysis
+            m = model_from_spec(apply_paths(spec, rung.params, rung.values), ctx.model_path)
+            f_model = float(modal_analysis(m).frequencies_hz[m.n_dof_per_floor])
+            lk = float(np.clip(lk * (hint / f_model) ** 2, 0.06, 2.9))
+        return rung.with_params([P("lambda_k", "superstructure.lambda_k", 0.05, 3.0, lk, log=True),
+                                 P("lambda_c", "superstructure.lambda_c", 1e-4, 0.3, lc, log=True)],
+                                [lk, lc], self.effect, self.text, spec)
+
+    # torsion ----------------------------------------------------------------------------
+    def _applies_torsion(self, rung, ctx):
+        return "rz" in ctx.file_spec.superstructure.dofs
+
+    def _extend_torsion(self, rung, ctx, hint):
+        spec = copy.deepcopy(rung.spec)
+        d = ctx.release_direction
+        perp = np.array([-d[1], d[0]])
+        j = int(np.argmax(np.abs(perp)))  # eccentricity component perpendicular to the releases
+        lim = 0.15 * ctx.plan_extent_m
+        e0 = float(hint) if hint is not None and abs(hint) < lim else 0.0
+        if spec.isolation.lumped is not None:
+            new = [P(f"e_{'xy'[j]}", f"isolation.lumped.eccentricity_m[{j}]", -lim, lim, e0)]
+            vals = [e0]
+            if not spec.isolation.lumped.torsional_radius_m:
+                m = sum(f.mass_kg for f in spec.floors)
+                rg = math.sqrt(sum(f.rotational_inertia_kg_m2 for f in spec.floors) / m)
+                new.append(P("rho", "isolation.lumped.torsional_radius_m", 0.3 * rg, 1.5 * rg, 0.8 * rg, log=True))
+                vals.append(0.8 * rg)
+        else:
+            path = "+" + ";".join(f"floors[{i}].center_of_mass_m[{j}]" for i in range(len(spec.floors)))
+            new, vals = [P(f"e_{'xy'[j]}", path, -lim, lim, e0)], [e0]
+        return rung.with_params(new, vals, self.effect, self.text, spec)
+
+    # friction ---------------------------------------------------------------------------
+    def _applies_coulomb_friction(self, rung, ctx):
+        s = rung.spec.isolation
+        return (s.lumped is not None and s.lumped.friction is None) or \
+            any(b.fps is not None and b.fps.mu == 0 for b in s.bearings)
+
+    def _extend_coulomb_friction(self, rung, ctx, hint):
+        spec = copy.deepcopy(rung.spec)
+        if spec.isolation.lumped is not None:
+            spec.isolation.lumped.friction = FrictionSpec(model="CCFM", u_d0_m=0.003)
+            return rung.with_params([P("u_d0", "isolation.lumped.friction.u_d0_m", 3e-4, 0.03, 0.003, log=True)],
+                                    [0.003], self.effect, self.text, spec)
+        fps = _fps_indices(spec)
+        for i in fps:
+            spec.isolation.bearings[i].fps.mu = 0.03
+        return rung.with_params([P("mu", _tied(spec, fps, "fps.mu"), 0.005, 0.3, 0.03, log=True)], [0.03],
+                                self.effect, self.text, spec)
+
+    def _applies_velocity_dependent_friction(self, rung, ctx):
+        s = rung.spec.isolation
+        if s.lumped is not None:
+            return s.lumped.friction is None or s.lumped.friction.slow_to_fast == 1.0
+        return any(b.fps is not None and b.fps.mu_slow == -1.0 for b in s.bearings)
+
+    def _extend_velocity_dependent_friction(self, rung, ctx, hint):
+        if "coulomb_friction" not in rung.effects and self._applies_coulomb_friction(rung, ctx):
+            rung = Extension("coulomb_friction", "").extend(rung, ctx)
+            rung = dc.replace(rung, effects=rung.effects[:-1])
+        spec = copy.deepcopy(rung.spec)
+        if spec.isolation.lumped is not None:
+            f = spec.isolation.lumped.friction
+            f.slow_to_fast, f.velocity_scale_m_s = 0.6, 0.05
+            new = [P("slow_to_fast", "isolation.lumped.friction.slow_to_fast", 0.1, 1.0, 0.6),
+                   P("v_ref", "isolation.lumped.friction.velocity_scale_m_s", 0.005, 0.5, 0.05, log=True)]
+        else:
+            fps = _fps_indices(spec)
+            mu = spec.isolation.bearings[fps[0]].fps.mu
+            for i in fps:
+                spec.isolation.bearings[i].fps.mu_slow = 0.5 * mu
+            new = [P("mu_slow", _tied(spec, fps, "fps.mu_slow"), 0.0, 0.3, 0.5 * mu),
+                   P("v_ref", _tied(spec, fps, "fps.velocity_scale_m_s"), 0.005, 0.5, 0.05, log=True)]
+        return rung.with_params(new, [p.initial for p in new], self.effect, self.text, spec)
+
+    # trilinear --------------------------------------------------------------------------
+    def _applies_trilinear_hysteresis(self, rung, ctx):
+        L = rung.spec.isolation.lumped
+        return L is not None and L.hysteresis is not None and L.hysteresis.model == "BHM"
+
+    def _extend_trilinear_hysteresis(self, rung, ctx, hint):
+        spec = copy.deepcopy(rung.spec)
+        h = spec.isolation.lumped.hysteresis
+        _, (a1, _), (a2, _) = _lumped_hyst_paths(h)
+        a2 = a1.replace("1", "2")
+        k1 = rung.value(a1.split("_")[0]) if a1.split("_")[0] in [p.name for p in rung.params] else getattr(h, a1)
+        uy = rung.value("u_y") if "u_y" in [p.name for p in rung.params] else h.u_y_m
+        uB = max(0.5 * ctx.max_u0_m, 2.5 * uy)
+        k2 = 0.8 * k1
+        h.model, h.u_B_m = "THM", uB
+        setattr(h, a2, k2)
+        base = "isolation.lumped.hysteresis."
+        new = [P("u_B", base + "u_B_m", max(1.5 * uy, 0.2 * uB), 3.0 * uB, uB, log=True),
+               P(a2.split("_")[0], base + a2, 0.3 * k1, 0.995 * k1, k2)]
+        return rung.with_params(new, [uB, k2], self.effect, self.text, spec)
+
+    # large deformation ------------------------------------------------------------------
+    def _applies_large_deformation(self, rung, ctx):
+        return any(b.fps is not None and b.fps.model == "SDM" for b in rung.spec.isolation.bearings)
+
+    def _extend_large_deformation(self, rung, ctx, hint):
+        spec = copy.deepcopy(rung.spec)
+        for b in spec.isolation.bearings:
+            if b.fps is not None:
+                b.fps.model = "LDM"
+        return rung.with_params([], [], self.effect, self.text, spec)
+
+    # sensor orientation -----------------------------------------------------------------
+    def _applies_sensor_orientation(self, rung, ctx):
+        return bool(ctx.file_spec.sensors)
+
+    def _extend_sensor_orientation(self, rung, ctx, hint):
+        channel, phi = hint if hint else (ctx.file_spec.sensors[0].name, 0.0)
+        path = ORIENTATION + channel
+        if path in [p.path for p in rung.params]:
+            raise InputError(ctx.file_spec.name, "sensors", f"channel {channel} already corrected")
+        phi = math.atan2(math.sin(phi), math.cos(phi))
+        return rung.with_params([P(f"phi[{channel}]", path, phi - 0.6, phi + 0.6, phi)], [phi],
+                                self.effect, f"{self.text} of channel {channel}")
+
+
+EXTENSIONS = {
+    "superstructure_flexibility": Extension("superstructure_flexibility",
+                                            "condensed flexible superstructure from the model file's stiffness (λk, λc)",
+                                            scan=("lambda_k", (0.8, 0.87, 0.93, 1.0, 1.07, 1.15, 1.25))),
+    "torsion": Extension("torsion", "eccentricity of the isolation system (plan rotation)",
+                         scan=("e_*", (-0.08, -0.04, 0.04, 0.08))),
+    "coulomb_friction": Extension("coulomb_friction", "Coulomb friction in the sliders",
+                                  scan=("u_d0|mu", (0.33, 0.66, 1.0, 1.5))),
+    "velocity_dependent_friction": Extension("velocity_dependent_friction",
+                                             "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
+                                             scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4))),
+    "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
+                                      scan=("u_B", (0.6, 1.0, 1.5))),
+    "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics"),
+    "sensor_orientation": Extension("sensor_orientation", "sign/direction correction"),
+}

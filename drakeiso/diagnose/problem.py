@@ -1,0 +1,435 @@
+"""Least-squares fit of one model rung to release-test data, through the Drake diagram.
+
+A *rung* is a model on the diagnosis ladder: a model spec (structure and values), the
+coordinates being fitted (shared parameters plus one release amplitude u0 per test) and
+per-channel orientation corrections.  Each rung gets one :class:`FitProblem`, a
+drakeiso.identify.stage1.DiagramProblem built once, whose batched diagram holds
+(candidates × tests) copies of the building, so one finite-difference Jacobian is one Drake
+simulation.
+
+Residual of channel c of test j (dimensionless)::
+
+    r = (ŷ_c − y_c − mean_t(ŷ_c − y_c)) / std_t(y_c)
+
+with ŷ_c the prediction read along the channel's corrected direction (``orientation``:
+ŷ = cos φ·a_d + sin φ·a_d⊥, a_d⊥ the acceleration along the direction turned +90° in the
+plan) and the mean removed because a constant accelerometer offset is a nuisance (fitted
+in closed form).  The fit is Levenberg–Marquardt in the unit cube of the parameters
+(bounds by clipping), with the trial steps of three damping values evaluated in one batch.
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses as dc
+import math
+from pathlib import Path
+
+import numpy as np
+
+from drakeiso.errors import InputError
+from drakeiso.identify.params import TEST_U0_PATH, IdentifyOptions, Parameter, get_path, set_path
+from drakeiso.identify.stage1 import DiagramProblem
+from drakeiso.io.model_file import SensorSpec, model_from_spec
+
+ORIENTATION = "orientation."
+"""Path prefix of a channel-orientation parameter: ``orientation.<channel>`` (angle, rad), or
+``orientation.<channel>@<test>,<test>`` for the listed tests only (metadata can change
+between tests, as transducer 07 of seed 000 did)."""
+SHADOW = "~perp"
+"""Suffix of the hidden sensor that reads the perpendicular plan direction of a channel."""
+INVALID = 1e3
+"""Residual value (per sample, dimensionless) of a candidate that is not a valid model."""
+
+
+@dc.dataclass
+class Rung:
+    """A model on the ladder and the coordinates to fit (SI values in ``values``)."""
+
+    spec: object  # ModelSpec
+    params: list  # [Parameter]
+    values: np.ndarray
+    effects: tuple = ()
+    description: str = "baseline"
+
+    def value(self, name):
+        return float(self.values[[p.name for p in self.params].index(name)])
+
+    def named(self) -> dict:
+        return {p.name: float(v) for p, v in zip(self.params, self.values)}
+
+    def with_params(self, new_params, new_values, effect, description, spec=None) -> "Rung":
+        return Rung(spec if spec is not None else copy.deepcopy(self.spec), list(self.params) + list(new_params),
+                    np.concatenate([self.values, np.asarray(new_values, float)]),
+                    self.effects + (effect,), description)
+
+
+def apply_paths(spec, params, values):
+    """Write parameter values into a model spec.  A path may tie several fields
+    (``a;b``); a leading ``+`` makes the value an offset added to each field's current value
+    (e.g. a mass eccentricity added to every floor's centre of mass)."""
+    spec = copy.deepcopy(spec)
+    base = copy.deepcopy(spec)
+    for p, v in zip(params, values):
+        if p.path == TEST_U0_PATH or p.path.startswith(ORIENTATION):
+            continue
+        add = p.path.startswith("+")
+        for path in p.path.lstrip("+").split(";"):
+            set_path(spec, path, float(v) + (float(get_path(base, path)) if add else 0.0))
+    return spec
+
+
+def perpendicular_sensors(spec):
+    """The spec with a hidden shadow sensor for every horizontal channel (direction +90°)."""
+    spec = copy.deepcopy(spec)
+    shadows = []
+    for s in spec.sensors:
+        d = list(s.direction) + [0.0] * (3 - len(s.direction))
+        if abs(d[2]) < 1e-12 * max(1.0, abs(d[0]) + abs(d[1])):
+            shadows.append(SensorSpec(s.name + SHADOW, s.floor, list(s.position_m), [-d[1], d[0]]))
+    spec.sensors = list(spec.sensors) + shadows
+    return spec
+
+
+class FitProblem(DiagramProblem):
+    """Predictions of one rung's structure for many parameter vectors (batched)."""
+
+    def __init__(self, rung: Rung, model_path, dataset, step_s: float):
+        spec = perpendicular_sensors(rung.spec)
+        model = model_from_spec(spec, Path(model_path))
+        self._shadowed = {s.name for s in model.sensors if s.name.endswith(SHADOW)}
+        self._setup(Path(model_path), spec, model, dataset, rung.params, IdentifyOptions(step_s=step_s))
+
+    def _channels(self, test):
+        real = [c for c in test.channel_names if c in set(self.model.sensor_names())]
+        return real + [c + SHADOW for c in real if c + SHADOW in self._shadowed]
+
+    def _measured(self, test):
+        real = [c for c in test.channel_names if c in set(self.model.sensor_names())]
+        return test.accelerations_m_s2[:, [test.channel_names.index(c) for c in real]]
+
+    def model_for(self, values):
+        return model_from_spec(apply_paths(self.mspec, self.params, values), self.model_path)
+
+
+class Residuals:
+    """Normalised residuals of predictions against the measured channels (module docstring).
+
+    ``channels``: per test, the measured channels the model knows, in dataset order;
+    ``shadowed``: channels that have a perpendicular shadow sensor (horizontal ones)."""
+
+    def __init__(self, dataset, channels: dict, shadowed: set):
+        self.tests = [t.name for t in dataset.tests]
+        self.channels = {k: list(v) for k, v in channels.items()}
+        self.shadowed = set(shadowed)
+        self.meas, self.scale, self.sigma = {}, {}, {}
+        for t in dataset.tests:
+            y = t.accelerations_m_s2[:, [t.channel_names.index(c) for c in self.channels[t.name]]]
+            self.meas[t.name] = y
+            sd = np.std(y, axis=0)
+            # a channel that hardly moves (e.g. transverse to the release) is normalised by a
+            # floor of 10 % of the test's liveliest channel, not by its own (noise) level
+            self.scale[t.name] = np.maximum(sd, 0.1 * np.max(sd) + 1e-12)
+            self.sigma[t.name] = noise_sigma(y) / self.scale[t.name]
+        self.rows, i = {}, 0
+        for k in self.tests:
+            self.rows[k] = slice(i, i + self.meas[k].size)
+            i += self.meas[k].size
+        self.n_rows = i
+
+    def split(self, k, p):
+        """(own-direction predictions (n, nc), {channel: perpendicular prediction (n,)})."""
+        chans = self.channels[k]
+        nc = len(chans)
+        sh = [c for c in chans if c in self.shadowed]
+        return p[:, :nc], {c: p[:, nc + j] for j, c in enumerate(sh)}
+
+    def oriented(self, pred: dict, angles: dict) -> dict:
+        """Predicted channels (n, nc) per test, each read along its corrected direction."""
+        out = {}
+        for k, p in pred.items():
+            own, perp = self.split(k, p)
+            y = np.array(own, float)
+            for key, phi in angles.items():
+                c, _, only = key.partition("@")
+                if only and k not in only.split(","):
+                    continue
+                if c in self.channels[k]:
+                    i = self.channels[k].index(c)
+                    y[:, i] = math.cos(phi) * own[:, i] + (math.sin(phi) * perp[c] if c in perp else 0.0)
+            out[k] = y
+        return out
+
+    def of(self, pred: dict, angles: dict) -> dict:
+        """Normalised residuals (n, nc) per test; invalid predictions give INVALID."""
+        out = {}
+        for k, y in self.oriented(pred, angles).items():
+            e = y[: len(self.meas[k])] - self.meas[k]
+            if e.shape != self.meas[k].shape or not np.all(np.isfinite(e)) or np.max(np.abs(e)) > 1e6:
+                out[k] = np.full(self.meas[k].shape, INVALID)
+                continue
+            out[k] = (e - e.mean(axis=0)) / self.scale[k]
+        return out
+
+    def stack(self, res: dict) -> np.ndarray:
+        return np.concatenate([res[k].ravel() for k in self.tests])
+
+    def nrmse(self, res: dict) -> float:
+        """Root of the mean (over tests, channels and time) normalised squared residual."""
+        return float(np.sqrt(np.mean(np.concatenate([np.mean(res[k] ** 2, axis=0) for k in res]))))
+
+    def channel_nrmse(self, res: dict) -> dict:
+        return {k: {c: float(v) for c, v in zip(self.channels[k], np.sqrt(np.mean(res[k] ** 2, axis=0)))}
+                for k in res}
+
+
+def noise_sigma(y: np.ndarray) -> np.ndarray:
+    """Robust white-noise std per column (same unit as y): MAD of second differences / √6.
+
+    The second difference of a record sampled well above its content nearly cancels the
+    signal and multiplies white noise by √6; the median ignores short bursts."""
+    d2 = np.diff(np.asarray(y, float), 2, axis=0)
+    mad = np.median(np.abs(d2 - np.median(d2, axis=0)), axis=0)
+    return np.maximum(mad / 0.6745 / math.sqrt(6.0), 1e-6 * np.std(y, axis=0) + 1e-15)
+
+
+@dc.dataclass
+class FitResult:
+    """A fitted rung: values (SI), stacked residuals and their Jacobian in unit coordinates."""
+
+    rung: Rung
+    residuals: dict  # test -> (n, nc)
+    r: np.ndarray
+    J: np.ndarray | None  # (n_rows, n_params) d r / d unit-coordinate
+    cost: float  # ½ Σ r²
+    nrmse: float
+    iterations: int
+    simulations: int
+    predictions: dict  # test -> (n, nc+shadows) raw predictions at the optimum
+
+
+class Fitter:
+    """Levenberg–Marquardt fit of a rung (module docstring); one Drake batch per Jacobian."""
+
+    def __init__(self, rung: Rung, model_path, dataset, step_s: float):
+        self.rung = rung
+        self.problem = FitProblem(rung, model_path, dataset, step_s)
+        chans = {t.name: [c for c in self.problem._channels(t) if not c.endswith(SHADOW)] for t in dataset.tests}
+        self.res = Residuals(dataset, chans, {c[: -len(SHADOW)] for c in self.problem._shadowed})
+        self.params = rung.params
+        self.sim_idx = [i for i, p in enumerate(self.params) if not p.path.startswith(ORIENTATION)]
+        self.out_idx = [i for i, p in enumerate(self.params) if p.path.startswith(ORIENTATION)]
+        self.simulations = 0
+
+    # -- evaluation ---------------------------------------------------------------------
+    def _values(self, x):
+        return np.array([p.from_unit(v) for p, v in zip(self.params, x)])
+
+    def _angles(self, values):
+        return {self.params[i].path[len(ORIENTATION):]: float(values[i]) for i in self.out_idx}
+
+    def predict_units(self, xs):
+        """Raw predictions for unit vectors xs (None where the candidate is invalid)."""
+        vals = [self._values(x) for x in xs]
+        ok = []
+        for i, v in enumerate(vals):
+            try:
+                self.problem.model_for(v)
+                ok.append(i)
+            except InputError:
+                pass
+        out = [None] * len(xs)
+        if ok:
+            try:
+                preds = self.problem.predict_many([vals[i] for i in ok])
+            except RuntimeError:  # a wild candidate broke the batch (NaN): one by one
+                preds = []
+                for i in ok:
+                    try:
+                        preds.append(self.problem.predict_many([vals[i]])[0])
+                    except RuntimeError:
+                        preds.append(None)
+            self.simulations += len(ok) * len(self.res.tests)
+            for i, p in zip(ok, preds):
+                out[i] = p
+        return out, vals
+
+    def residual_of(self, pred, values):
+        if pred is None:
+            return {k: np.full(self.res.meas[k].shape, INVALID) for k in self.res.tests}
+        return self.res.of(pred, self._angles(values))
+
+    def jacobian(self, x, pred0, h=2e-3):
+        """Forward differences in unit coordinates.  Per-test coordinates (u0 of each test)
+        move only their own test, so all of them are perturbed in ONE candidate and their
+        columns read from their own test's rows; orientation columns need no simulation."""
+        v0 = self._values(x)
+        r0 = self.res.stack(self.residual_of(pred0, v0))
+        J = np.zeros((len(r0), len(x)))
+
+        def step(i):
+            return h if x[i] + h <= 1.0 else -h
+        shared = [i for i in self.sim_idx if self.params[i].test is None]
+        per_test = [i for i in self.sim_idx if self.params[i].test is not None]
+        groups = [[i] for i in shared]
+        while per_test:  # at most one coordinate per test in a group
+            g, seen = [], set()
+            for i in list(per_test):
+                if self.params[i].test not in seen:
+                    g.append(i)
+                    seen.add(self.params[i].test)
+                    per_test.remove(i)
+            groups.append(g)
+        xs = []
+        for g in groups:
+            xi = x.copy()
+            for i in g:
+                xi[i] += step(i)
+            xs.append(xi)
+        preds, vals = self.predict_units(xs) if xs else ([], [])
+        for g, p, v in zip(groups, preds, vals):
+            if p is None:
+                continue
+            dr = self.res.stack(self.residual_of(p, v)) - r0
+            for i in g:
+                t = self.params[i].test
+                if t is None:
+                    J[:, i] = dr / step(i)
+                else:
+                    rows = self.res.rows[t]
+                    J[rows, i] = dr[rows] / step(i)
+        for i in self.out_idx:
+            xi = x.copy()
+            xi[i] += step(i)
+            J[:, i] = (self.res.stack(self.residual_of(pred0, self._values(xi))) - r0) / step(i)
+        return J
+
+    def _cma(self, x, cost, pred, r, free, generations, log):
+        import cma
+        es = cma.CMAEvolutionStrategy(x[free], 0.08, {"bounds": [0.0, 1.0], "popsize": 8, "seed": 7,
+                                                      "verbose": -9, "maxiter": generations})
+        best = (cost, x, pred, r)
+        while not es.stop():
+            cand = es.ask()
+            xs = []
+            for c in cand:
+                xi = x.copy()
+                xi[free] = c
+                xs.append(xi)
+            preds, vals = self.predict_units(xs)
+            costs = []
+            for xi, p, v in zip(xs, preds, vals):
+                ri = self.res.stack(self.residual_of(p, v))
+                ci = 0.5 * float(ri @ ri)
+                costs.append(ci)
+                if ci < best[0]:
+                    best = (ci, xi, p, ri)
+            es.tell(cand, costs)
+            if log:
+                log(f"    CMA {es.countiter}: best cost {best[0]:.5g}")
+        return best
+
+    # -- the fit --------------------------------------------------------------------------
+    def fit(self, starts=None, free=None, max_iter=8, rtol=1e-4, log=None, jacobian=False,
+            search_generations=0) -> FitResult:
+        """Fit the coordinates ``free`` (default all) from the best of the starting value
+        vectors ``starts`` (SI; default the rung's values), evaluated in one batch; returns
+        the FitResult at the optimum (with the Jacobian there if ``jacobian``).
+        ``search_generations`` > 0 first runs that many generations of CMA-ES (``cma``,
+        seeded, population 8, σ0 = 0.08 in the unit cube, one batch per generation) from the
+        best start: friction and phase make the objective rough, and LM then polishes."""
+        starts = [self.rung.values] if starts is None else list(starts)
+        xs = [np.clip([p.to_unit(v) for p, v in zip(self.params, s)], 0.0, 1.0) for s in starts]
+        preds, vals = self.predict_units(xs)
+        best0 = None
+        for x, pred, val in zip(xs, preds, vals):
+            r = self.res.stack(self.residual_of(pred, val))
+            c = 0.5 * float(r @ r)
+            if best0 is None or c < best0[0]:
+                best0 = (c, x, pred, r)
+        cost, x, pred, r = best0
+        free = list(range(len(x))) if free is None else list(free)
+        if search_generations and free:
+            cost, x, pred, r = self._cma(x, cost, pred, r, free, search_generations, log)
+        lam = 1e-2
+        it = 0
+        for it in range(1, (max_iter if free else 0) + 1):
+            J = self.jacobian(x, pred)[:, free]
+            g = J.T @ r
+            H = J.T @ J
+            D = np.diag(np.maximum(np.diag(H), 1e-12))
+            trials = []
+            for lm in (lam * 0.1, lam, lam * 10.0):
+                try:
+                    dx = -np.linalg.solve(H + lm * D, g)
+                except np.linalg.LinAlgError:
+                    dx = -np.linalg.lstsq(H + lm * D, g, rcond=None)[0]
+                xt = x.copy()
+                xt[free] = np.clip(x[free] + dx, 0.0, 1.0)
+                trials.append((lm, xt))
+            preds, vals = self.predict_units([t[1] for t in trials])
+            best = None
+            for (lm, xt), p, v in zip(trials, preds, vals):
+                rt = self.res.stack(self.residual_of(p, v))
+                ct = 0.5 * float(rt @ rt)
+                if best is None or ct < best[0]:
+                    best = (ct, lm, xt, p, rt)
+            if log:
+                log(f"    LM {it}: cost {cost:.5g} -> {best[0]:.5g} (λ {best[1]:.2g}) x {np.round(best[2], 3)}")
+            if best[0] < cost:
+                rel = (cost - best[0]) / max(cost, 1e-300)
+                cost, lam, x, pred, r = best[0], max(best[1] * 0.3, 1e-6), best[2], best[3], best[4]
+                if rel < rtol:
+                    break
+            else:
+                lam *= 100.0
+                if lam > 1e6:
+                    break
+        for i in [i for i in self.out_idx if i in free]:  # orientation: exact 1-D search, no simulation
+            grid = np.clip(x[i] + np.linspace(-0.25, 0.25, 201), 0.0, 1.0)
+            costs = []
+            for g in grid:
+                xg = x.copy()
+                xg[i] = g
+                rg = self.res.stack(self.residual_of(pred, self._values(xg)))
+                costs.append(float(rg @ rg))
+            x[i] = grid[int(np.argmin(costs))]
+        r = self.res.stack(self.residual_of(pred, self._values(x)))
+        cost = 0.5 * float(r @ r)
+        J = self.jacobian(x, pred) if jacobian else None
+        values = self._values(x)
+        rung = dc.replace(self.rung, values=values)
+        resid = self.residual_of(pred, values)
+        return FitResult(rung, resid, r, J, cost, self.res.nrmse(resid), it, self.simulations, pred)
+
+
+
+def held_out_residuals(fitter: Fitter, fit: FitResult, iterations: int = 2) -> dict | None:
+    """Residual of each test predicted by the rung fitted WITHOUT that test.
+
+    Leave-one-test-out: for fold k the rung is refitted (Levenberg–Marquardt, ``iterations``,
+    from the all-test optimum) on the other tests; then only the held-out test's own u0 — a
+    per-test nuisance that no other test informs — is fitted on the held-out test, with the
+    fold's shared parameters fixed; the residual of that run is the held-out residual.
+    None with fewer than two tests."""
+    ds = fitter.problem.dataset
+    tests = [t.name for t in ds.tests]
+    if len(tests) < 2:
+        return None
+    rung, step = fit.rung, fitter.problem.opts.step_s
+    out = {}
+    for k in tests:
+        keep = [i for i, p in enumerate(rung.params) if p.test != k]
+        train = dc.replace(rung, params=[rung.params[i] for i in keep], values=rung.values[keep])
+        f_tr = Fitter(train, fitter.problem.model_path, dc.replace(ds, tests=[t for t in ds.tests if t.name != k]), step)
+        fit_tr = f_tr.fit(max_iter=iterations)
+        values = rung.values.copy()
+        values[keep] = fit_tr.rung.values
+        own = [i for i, p in enumerate(rung.params) if p.test == k or (p.test is None and p.path.startswith(ORIENTATION))]
+        sel = [i for i, p in enumerate(rung.params) if p.test in (None, k)]
+        test_rung = dc.replace(rung, params=[rung.params[i] for i in sel], values=values[sel])
+        f_k = Fitter(test_rung, fitter.problem.model_path, dc.replace(ds, tests=[t for t in ds.tests if t.name == k]), step)
+        free = [sel.index(i) for i in own if rung.params[i].test == k]
+        fit_k = f_k.fit(free=free, max_iter=iterations) if free else f_k.fit(free=[], max_iter=0)
+        out[k] = fit_k.residuals[k]
+        fitter.simulations += f_tr.simulations + f_k.simulations
+    return out

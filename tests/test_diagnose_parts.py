@@ -1,0 +1,77 @@
+"""Cheap exact checks of the diagnosis machinery (the hidden-effect tests are in
+test_diagnose.py)."""
+import math
+
+import numpy as np
+import pytest
+
+from drakeiso.diagnose.core import _block_z
+from drakeiso.diagnose.ladder import Context, baseline
+from drakeiso.diagnose.problem import Fitter, noise_sigma
+from drakeiso.diagnose.synth import draw_case, write_case
+from drakeiso.diagnose.core import load_inputs
+
+
+def test_noise_sigma_recovers_white_noise_under_a_slow_signal():
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 20, 0.01)
+    y = np.column_stack([np.sin(2 * np.pi * 0.5 * t) * np.exp(-0.1 * t), 0.3 * np.cos(2 * np.pi * 1.2 * t)])
+    sig = np.array([0.02, 0.005])
+    est = noise_sigma(y + sig * rng.standard_normal(y.shape))
+    assert np.allclose(est, sig, rtol=0.06)
+
+
+def test_block_z_separates_real_gain_from_noise():
+    rng = np.random.default_rng(1)
+    n, fs = 4000, 100.0
+    noise = {"a": rng.standard_normal((n, 3)), "b": rng.standard_normal((n, 3))}
+    other = {k: rng.standard_normal((n, 3)) for k in noise}
+    assert abs(_block_z(noise, other, fs, 1.0)) < 3.0  # two equally good models
+    worse = {k: v + 0.5 * np.sin(np.arange(n) / fs * 2 * np.pi * 0.5)[:, None] for k, v in noise.items()}
+    assert _block_z(worse, noise, fs, 1.0) > 5.0
+
+
+@pytest.fixture(scope="module")
+def small_fitter(tmp_path_factory):
+    case = draw_case("frame3", ["sensor_orientation"], 3, n_tests=2, duration_s=2.0)
+    d = tmp_path_factory.mktemp("parts")
+    model, data = write_case(case, d)
+    spec, _, ds = load_inputs(model, data)
+    ctx = Context.of(spec, ds, model)
+    rung = baseline(spec, ctx)
+    return case, Fitter(rung, model, ds, 0.005), rung
+
+
+def test_grouped_jacobian_equals_column_by_column_differences(small_fitter):
+    """Per-test u0 share one perturbed candidate; the columns must equal separate runs."""
+    _, f, rung = small_fitter
+    x = np.array([p.to_unit(v) for p, v in zip(rung.params, rung.values)])
+    (pred0,), (v0,) = f.predict_units([x])
+    J = f.jacobian(x, pred0)
+    r0 = f.res.stack(f.residual_of(pred0, v0))
+    for i in range(len(x)):
+        xi = x.copy()
+        h = 2e-3 if x[i] + 2e-3 <= 1 else -2e-3
+        xi[i] += h
+        (p,), (v,) = f.predict_units([xi])
+        col = (f.res.stack(f.residual_of(p, v)) - r0) / h
+        assert np.allclose(J[:, i], col, rtol=1e-9, atol=1e-9 * np.max(np.abs(col)) + 1e-12), rung.params[i].name
+
+
+def test_orientation_correction_reads_the_perpendicular_direction(small_fitter):
+    """ŷ = cos φ·a_d + sin φ·a_d⊥: φ = π flips the channel, φ = π/2 reads the shadow."""
+    _, f, rung = small_fitter
+    x = np.array([p.to_unit(v) for p, v in zip(rung.params, rung.values)])
+    (pred,), _ = f.predict_units([x])
+    k = f.res.tests[0]
+    own, perp = f.res.split(k, pred[k])
+    c = f.res.channels[k][0]
+    i = 0
+    flip = f.res.oriented(pred, {c: math.pi})[k][:, i]
+    quarter = f.res.oriented(pred, {c: math.pi / 2})[k][:, i]
+    assert np.allclose(flip, -own[:, i], atol=1e-12 * np.max(np.abs(own[:, i])))
+    assert np.allclose(quarter, perp[c], atol=1e-12 * np.max(np.abs(own[:, i])) + 1e-12)
+    only = f.res.oriented(pred, {f"{c}@{k}": math.pi})
+    assert np.allclose(only[k][:, i], -own[:, i])
+    k2 = f.res.tests[1]
+    assert np.allclose(only[k2][:, i], f.res.split(k2, pred[k2])[0][:, i])
