@@ -19,7 +19,8 @@ Forward selection, per round:
     ``block_s`` (block z > 0) and the BIC (N ln(RSS/N) + p ln N over the in-sample residual
     samples) decreases.  With one test the same checks run on in-sample residuals;
  4. a refinement (velocity_dependent_friction ⊃ coulomb_friction) is preferred to the
-    simpler effect only if it is itself significant against the simpler fitted model;
+    simpler effect only if it beats the simpler model — refitted from the refinement's
+    optimum — by z ≥ ``z_min`` and a gain ≥ ``refine_min_gain``;
  5. the accepted finding with the largest gain is applied and the next round starts, until
     nothing significant is left or the residual is white at the noise level
     (excess over noise < ``white_excess``).
@@ -60,6 +61,10 @@ class DiagnoseOptions:
     min_gain: float = 0.03
     """Smallest held-out relative NRMSE gain of an accepted finding (-)."""
     z_min: float = 3.0
+    refine_min_gain: float = 0.10
+    """Held-out gain a refinement needs over the effect it refines (-): its extra freedom
+    also fits the fixed-step integration error of the stick phase (a Coulomb truth fitted
+    with μ(v) gained 3.4 % through v_ref at its bound; a μ(v) truth gains 31 %)."""
     block_s: float = 1.0
     white_excess: float = 0.07
     """Residual excess over the noise power (-) below which nothing is left to explain: an
@@ -334,13 +339,31 @@ class Diagnoser:
                 self.log(f"  {e.effect}: NRMSE {fit_c.nrmse:.4f}, held out {_nrmse(ho):.4f} -> {_nrmse(ho_c):.4f} "
                          f"(gain {gain:+.3f}, z {z:.1f}, block z {zb:.1f}, dBIC {dbic:.0f}) "
                          f"{'significant' if ok else ''}")
-            # refinements must beat what they refine
+            # refinements must beat what they refine; the simpler model is first refitted from
+            # the refinement's optimum (it is the refinement with its extra coordinates at
+            # their neutral value), so that a poor local optimum of the simpler fit does not
+            # make the refinement look necessary
             for eff, res in list(results.items()):
                 ref = EXTENSIONS[eff].refines
+                if res[7] and ref in results:
+                    rich = res[2].rung.named()
+                    r_ref = results[ref][2].rung
+                    start = np.array([rich.get(p.name, v) for p, v in zip(r_ref.params, r_ref.values)])
+                    f2, fit2 = self._fit(r_ref, starts=[start, r_ref.values])
+                    if fit2.nrmse < results[ref][2].nrmse:
+                        ho2 = self._held_out(f2, fit2)
+                        g2 = 1.0 - _nrmse(ho2) / max(_nrmse(ho), 1e-300)
+                        z2 = _noise_z(ho, ho2, f2.res.sigma)
+                        zb2 = _block_z(ho, ho2, fs, self.o.block_s)
+                        db2 = self._bic(fit2) - self._bic(fit)
+                        ok2 = g2 >= self.o.min_gain and z2 >= self.o.z_min and zb2 > 0 and db2 < 0
+                        results[ref] = (results[ref][0], f2, fit2, ho2, g2, z2, db2, ok2, zb2, True)
+                        self.log(f"  {ref} refitted from the {eff} optimum: held out {_nrmse(ho2):.4f} "
+                                 f"(gain {g2:+.3f}, z {z2:.1f})")
                 if res[7] and ref in results and results[ref][7]:
                     z_ref = _noise_z(results[ref][3], res[3], res[1].res.sigma)
                     g_ref = 1.0 - _nrmse(res[3]) / max(_nrmse(results[ref][3]), 1e-300)
-                    if not (z_ref >= self.o.z_min and g_ref >= self.o.min_gain):
+                    if not (z_ref >= self.o.z_min and g_ref >= self.o.refine_min_gain):
                         results[eff] = res[:7] + (False,) + res[8:]
                         self.log(f"  {eff} not better than {ref} (gain {g_ref:+.3f}, z {z_ref:.1f})")
             ranked_res = sorted(results.values(), key=lambda r: -r[4])

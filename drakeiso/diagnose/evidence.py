@@ -182,17 +182,22 @@ def evidence(fit, fitter, ctx, file_model) -> tuple[dict, dict]:
                 gains.append(g * inp.scale[k][i])
                 heights.append(file_model.floors[sc.floor].elevation_m)
         shape_corr = float(np.corrcoef(heights, gains)[0, 1]) if len(set(heights)) > 1 and np.std(gains) > 0 else 0.0
-        # dominant frequency of the measured post-release burst (highest instrumented floor)
+        # dominant frequency of the post-release burst the rigid model misses: the residual
+        # of the highest instrumented floor, searched in 0.4–3 × the file's first
+        # superstructure frequency (the measured signal itself is dominated there by the
+        # isolation motion's harmonics)
         top = max(sens[c].floor for c in inp.channels[inp.tests[0]])
+        lo_b, hi_b = max(fb, 0.4 * f_s1), min(3.0 * f_s1, 0.45 * inp.fs)
+        sos_b = scipy.signal.butter(4, lo_b, "highpass", fs=inp.fs, output="sos")
         spec_sum, freqs = 0.0, None
         for k in inp.tests:
             for i, c in enumerate(inp.channels[k]):
                 if sens[c].floor == top and abs(sens[c].direction[2]) < 0.5:
-                    y = scipy.signal.sosfiltfilt(sos, inp.meas[k][:, i])[: max(16, int(4 * inp.fs))]
+                    y = scipy.signal.sosfiltfilt(sos_b, inp.r[k][:, i] * inp.scale[k][i])[: max(16, int(4 * inp.fs))]
                     nfft = 8 * len(y)
                     spec_sum = spec_sum + np.abs(np.fft.rfft(y * np.hanning(len(y)) ** 0.5, nfft)) ** 2
                     freqs = np.fft.rfftfreq(nfft, 1 / inp.fs)
-        f_burst = float(freqs[np.argmax(spec_sum * (freqs >= fb))]) if freqs is not None else None
+        f_burst = float(freqs[np.argmax(spec_sum * ((freqs >= lo_b) & (freqs <= hi_b)))]) if freqs is not None else None
         shape_share = min(1.0, explained / total_ex)
         score = max(score, shape_share * abs(shape_corr))
         out["superstructure_flexibility"] = Evidence(
@@ -304,15 +309,26 @@ def evidence(fit, fitter, ctx, file_model) -> tuple[dict, dict]:
         if len(A) > 4 and np.std(A) > 0 and np.std(E) > 0:
             corr = float(np.corrcoef(A, E)[0, 1])
             slope = float(np.polyfit(A / np.max(A), E, 1)[0])
-    iso_band_share = 0.0
+    iso_band_share, early_lo = 0.0, 0.0
+    sos_lo = scipy.signal.butter(4, [0.3 * f_iso, min(2.5 * f_iso, 0.45 * inp.fs)], "bandpass", fs=inp.fs,
+                                 output="sos")
     for k in inp.tests:
         iso_band_share += float(np.sum(np.minimum(band_ms(inp.r[k], inp.fs, 0.5 * f_iso, 2.5 * f_iso), ex[k]))) \
             / total_ex
+        rl = scipy.signal.sosfiltfilt(sos_lo, inp.r[k], axis=0)
+        n2 = max(1, int(0.4 * len(rl)))
+        early_lo += float(np.sum(rl[:n2] ** 2)) / max(float(np.sum(rl ** 2)), 1e-300) / len(inp.tests)
+    iso_band_share = min(1.0, iso_band_share)
+    # a missing amplitude-dependent branch misfits the large first cycles at the isolation
+    # frequency (friction misfits the late, small ones; flexibility lies at higher frequency)
+    tri = iso_band_share * float(np.clip((early_lo - 0.4) / 0.5, 0.0, 1.0)) * (0.6 + 0.4 * corr ** 2)
     out["trilinear_hysteresis"] = Evidence(
-        "trilinear_hysteresis", float(min(1.0, corr ** 2 * min(1.0, iso_band_share)) * (1.0 if slope > 0 else 0.5)),
-        f"the measured half-cycle period departs from the model's with amplitude (correlation {corr:+.2f}, "
-        f"{1000 * slope:+.1f} ms from small to large cycles); {100 * min(1, iso_band_share):.0f}% of the residual "
-        f"lies near the isolation frequency", {"period_amplitude_correlation": corr, "period_slope_s": slope})
+        "trilinear_hysteresis", float(min(1.0, tri)),
+        f"{100 * iso_band_share:.0f}% of the residual lies near the isolation frequency, {100 * early_lo:.0f}% of it in "
+        f"the first 40% of the records (the large cycles); the measured half-cycle period departs from the model's "
+        f"with amplitude (correlation {corr:+.2f}, {1000 * slope:+.1f} ms from small to large cycles)",
+        {"period_amplitude_correlation": corr, "period_slope_s": slope, "isolation_band_share": iso_band_share,
+         "early_isolation_band_share": early_lo})
 
     # --- large deformation: vertical content at 2·f_iso ----------------------------------
     vert = [c for c in sens if abs(sens[c].direction[2]) > 0.5]

@@ -9,8 +9,11 @@ Each :class:`Extension` adds the physics of one effect of the vocabulary (REFERE
 a rung and declares the new coordinates with bounds and a starting value.  Readings that
 are ours (documented here because the papers do not fix them):
 
-* ``superstructure_flexibility``: the model file's condensed stiffness, free λk (log,
-  0.05–3) and λc (log, 1e-4–0.3 s), C as the file's damping_convention says.
+* ``superstructure_flexibility``: the model file's condensed stiffness, free λk and λc (log,
+  1e-3–0.2 s), C as the file's damping_convention says.  λk starts where the first
+  superstructure mode of the isolated model matches the measured post-release burst
+  (frequencies scale with √λk) and is searched within 0.6–1.6× that value (0.05–3 without a
+  burst).
 * ``torsion``: a stiffness eccentricity e of the lumped device perpendicular to the release
   direction (m, ±15 % of the sensor plan extent), plus the torsional radius ρ when the
   file gives none; for bearing layouts, a mass eccentricity (all floors' centres of mass
@@ -215,8 +218,11 @@ class Extension:
             m = model_from_spec(apply_paths(spec, rung.params, rung.values), ctx.model_path)
             f_model = float(modal_analysis(m).frequencies_hz[m.n_dof_per_floor])
             lk = float(np.clip(lk * (hint / f_model) ** 2, 0.06, 2.9))
-        return rung.with_params([P("lambda_k", "superstructure.lambda_k", 0.05, 3.0, lk, log=True),
-                                 P("lambda_c", "superstructure.lambda_c", 1e-4, 0.3, lc, log=True)],
+            lo, hi = 0.6 * lk, 1.6 * lk  # the burst pins the frequencies: search near them
+        else:
+            lo, hi = 0.05, 3.0
+        return rung.with_params([P("lambda_k", "superstructure.lambda_k", lo, hi, lk, log=True),
+                                 P("lambda_c", "superstructure.lambda_c", 1e-3, 0.2, lc, log=True)],
                                 [lk, lc], self.effect, self.text, spec)
 
     # torsion ----------------------------------------------------------------------------

@@ -305,7 +305,7 @@ class Fitter:
 
     def _cma(self, x, cost, pred, r, free, generations, log):
         import cma
-        es = cma.CMAEvolutionStrategy(x[free], 0.08, {"bounds": [0.0, 1.0], "popsize": 8, "seed": 7,
+        es = cma.CMAEvolutionStrategy(x[free], 0.05, {"bounds": [0.0, 1.0], "popsize": 8, "seed": 7,
                                                       "verbose": -9, "maxiter": generations})
         best = (cost, x, pred, r)
         while not es.stop():
@@ -335,7 +335,7 @@ class Fitter:
         vectors ``starts`` (SI; default the rung's values), evaluated in one batch; returns
         the FitResult at the optimum (with the Jacobian there if ``jacobian``).
         ``search_generations`` > 0 first runs that many generations of CMA-ES (``cma``,
-        seeded, population 8, σ0 = 0.08 in the unit cube, one batch per generation) from the
+        seeded, population 8, σ0 = 0.05 in the unit cube, one batch per generation) from the
         best start: friction and phase make the objective rough, and LM then polishes."""
         starts = [self.rung.values] if starts is None else list(starts)
         xs = [np.clip([p.to_unit(v) for p, v in zip(self.params, s)], 0.0, 1.0) for s in starts]

@@ -55,8 +55,9 @@ def _plots(diag, out: Path) -> dict:
         r = np.concatenate([base.residuals[k][:, i] for k in res.tests if i < base.residuals[k].shape[1]])
         f, p = scipy.signal.welch(r, fs=fs, nperseg=min(len(r), int(4 * fs)))
         ax.semilogy(f, p, lw=0.7, label=c)
-    for fm in diag.features.get("superstructure_flexibility", {}).get("numbers", {}).get("f_s1_hz", []) or []:
-        ax.axvline(fm, color="k", ls=":")
+    fs1 = diag.features.get("superstructure_flexibility", {}).get("numbers", {}).get("f_s1_hz")
+    if fs1:
+        ax.axvline(fs1, color="k", ls=":", lw=0.8, label=f"1st fixed-base superstructure mode {fs1:.2f} Hz")
     fi = diag.features.get("residual", {}).get("dominant_frequency_hz")
     if fi:
         ax.axvline(fi, color="r", ls="--", lw=0.8, label=f"isolation {fi:.2f} Hz")

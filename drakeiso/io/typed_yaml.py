@@ -20,7 +20,7 @@ def load_typed_yaml(path, schema, what: str):
         raise InputError(path, None, f"bad value: {str(e).splitlines()[0]}") from None
     except Exception as e:  # noqa: BLE001 - YAML syntax errors (yaml.YAMLError and kin)
         first = (str(e).strip().splitlines() or [type(e).__name__])[0]
-        raise InputError(path, None, f"not valid YAML: {first}") from None
+        raise InputError(path, None, f"YAML syntax error: {first}") from None
 
 
 def check_unique_name(file, field: str, name: str, seen: set, what: str):
