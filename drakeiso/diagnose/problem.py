@@ -39,6 +39,9 @@ SHADOW = "~perp"
 """Suffix of the hidden sensor that reads the perpendicular plan direction of a channel."""
 INVALID = 1e3
 """Residual value (per sample, dimensionless) of a candidate that is not a valid model."""
+NUMERICAL_FAILURES = (RuntimeError, np.linalg.LinAlgError, FloatingPointError, ValueError)
+"""What a wild candidate's simulation may raise (integrator NaN, a singular initial
+equilibrium); the candidate is then invalid, the fit goes on."""
 
 
 @dc.dataclass
@@ -241,12 +244,12 @@ class Fitter:
         if ok:
             try:
                 preds = self.problem.predict_many([vals[i] for i in ok])
-            except RuntimeError:  # a wild candidate broke the batch (NaN): one by one
+            except NUMERICAL_FAILURES:  # a wild candidate broke the batch (NaN, singular start): one by one
                 preds = []
                 for i in ok:
                     try:
                         preds.append(self.problem.predict_many([vals[i]])[0])
-                    except RuntimeError:
+                    except NUMERICAL_FAILURES:
                         preds.append(None)
             self.simulations += len(ok) * len(self.res.tests)
             for i, p in zip(ok, preds):

@@ -5,6 +5,8 @@
 # I_z = m (8² + 6²)/12; rocking inertias of a 8 x 6 x 3 m box.
 # As documented: small-deformation model (SDM), R = 2.0 m, no friction stated.
 # Accelerometers at the corners: two in X, one in Y, two vertical (Z).
+# normal_damping_ratio 0.3: the default 1.0 overdamps rocking and destabilises the fixed
+# 2–5 ms steps of batched fits (found in the FPS work, models/fps_release_block/).
 name: fps_block
 floors:
   - name: block
@@ -17,10 +19,10 @@ superstructure:
   dofs: [x, y, rz]
 isolation:
   bearings:
-    - {name: FPS1, position_m: [-3.5, -2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward}}
-    - {name: FPS2, position_m: [3.5, -2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward}}
-    - {name: FPS3, position_m: [3.5, 2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward}}
-    - {name: FPS4, position_m: [-3.5, 2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward}}
+    - {name: FPS1, position_m: [-3.5, -2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward, normal_damping_ratio: 0.3}}
+    - {name: FPS2, position_m: [3.5, -2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward, normal_damping_ratio: 0.3}}
+    - {name: FPS3, position_m: [3.5, 2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward, normal_damping_ratio: 0.3}}
+    - {name: FPS4, position_m: [-3.5, 2.5], fps: {radius_m: 2.0, mu: 0.0, model: SDM, placement: downward, normal_damping_ratio: 0.3}}
 sensors:
   - {name: C1x, floor: block, position_m: [-3.8, -2.8], direction: [1, 0]}
   - {name: C3x, floor: block, position_m: [3.8, 2.8], direction: [1, 0]}
