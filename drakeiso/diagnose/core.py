@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drakeiso.diagnose.evidence import evidence, whiteness, inputs_of
+from drakeiso.diagnose.evidence import evidence
 from drakeiso.diagnose.ladder import EXTENSIONS, Context, baseline
 from drakeiso.diagnose.problem import ORIENTATION, Fitter, held_out_residuals
 from drakeiso.errors import InputError

@@ -124,12 +124,10 @@ def baseline(file_spec, ctx: Context) -> Rung:
             setattr(h, a, 0.0)
         h.u_B_m = 0.0
         base = "isolation.lumped.hysteresis."
-        unit = "Hz" if f0 else "N/m"
         span = (0.6, 1.6) if f0 else (0.36, 2.6)
         params += [P("u_y", base + "u_y_m", 0.2 * h.u_y_m, 5 * h.u_y_m, h.u_y_m, log=True),
                    P(a0.split("_")[0], base + a0, span[0] * k0, span[1] * k0, k0),
                    P(a1.split("_")[0], base + a1, span[0] * k1, span[1] * k1, k1)]
-        del unit
     else:
         keep = []
         for b in iso.bearings:

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from drakeiso.errors import InputError
-from drakeiso.identify.params import TEST_U0_PATH, IdentifyOptions, Parameter, get_path, set_path
+from drakeiso.identify.params import TEST_U0_PATH, IdentifyOptions, get_path, set_path
 from drakeiso.identify.stage1 import DiagramProblem
 from drakeiso.io.model_file import SensorSpec, model_from_spec
 
@@ -70,8 +70,7 @@ def apply_paths(spec, params, values):
     """Write parameter values into a model spec.  A path may tie several fields
     (``a;b``); a leading ``+`` makes the value an offset added to each field's current value
     (e.g. a mass eccentricity added to every floor's centre of mass)."""
-    spec = copy.deepcopy(spec)
-    base = copy.deepcopy(spec)
+    base, spec = spec, copy.deepcopy(spec)  # offsets are read from the untouched original
     for p, v in zip(params, values):
         if p.path == TEST_U0_PATH or p.path.startswith(ORIENTATION):
             continue

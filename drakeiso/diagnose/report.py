@@ -1,7 +1,6 @@
 """``diagnosis.json``, ``report.md`` and the figures it references (written atomically)."""
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
