@@ -85,10 +85,10 @@ def main(argv=None):
     a = ap.parse_args(argv)
     effects = [e for e in a.effects.split(",") if e]
     sources = [s for s in a.sources.split(",") if s]
-    todo = []
-    for src in sources:
+    todo = []  # draw-major order: an interrupted sweep has every effect and source covered evenly
+    for d in range(a.draws):
         for eff in effects:
-            for d in range(a.draws):
+            for src in sources:
                 seed = 1000 + 97 * d + EFFECTS.index(eff)
                 path = a.out / src / eff / f"{seed}.json"
                 if not path.exists():
