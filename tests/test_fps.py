@@ -111,13 +111,16 @@ def test_energy_balance_without_friction(ldm, sdm):
 
 
 
-def reference_mu(duration):
-    """The paper's augmented formulation, resolved: dt = 1 ms with the sliding direction
-    regularised over v_eps = 1 mm/s (dt = 5 ms with v_eps = 0.1 mm/s is unstable while the
-    block sticks: it needs dt < 2.8·v_eps/(μg))."""
-    b = dc.replace(block("ldm", 0.07), v_eps_m_s=1e-3)
-    ref = simulate_reference(b, duration, 0.001, v0_m_s=(2.0, 0.0))
-    return ref.q[::5, 0], ref.normal_forces_N[::5], ref.qdot[::5, 0]
+def reference_mu(duration, dt_out_s=0.005, v_eps_m_s=1e-3, dt_s=5e-4):
+    """The paper's augmented formulation, resolved: RK4 at dt_s with the sliding direction
+    regularised over v_eps (the explicit step is stable while the block sticks only for
+    dt < 2.8·v_eps/(μg); dt = 5 ms with v_eps = 0.1 mm/s is unstable).  Within a few v_eps of
+    zero velocity the reference's friction is viscous, not Coulomb: a smaller v_eps sharpens
+    its reversals and stops."""
+    b = dc.replace(block("ldm", 0.07), v_eps_m_s=v_eps_m_s)
+    ref = simulate_reference(b, duration, dt_s, v0_m_s=(2.0, 0.0))
+    k = int(round(dt_out_s / dt_s))
+    return ref.q[::k, 0], ref.normal_forces_N[::k], ref.qdot[::k, 0]
 
 
 def reversals(t, v, v_min=1e-4):
@@ -126,17 +129,24 @@ def reversals(t, v, v_min=1e-4):
     return t[i + 1]
 
 
-def assert_matches_reference(d, duration):
-    x_ref, N_ref, v_ref = reference_mu(duration)
+def assert_matches_reference(d, duration, window_s=0.02, near_tol=0.10, **reference):
+    """x within 1 % of its peak everywhere; N within 1 % of its peak except for ``window_s``
+    after each velocity reversal, and within ``near_tol`` there.
+
+    At a reversal the friction force flips (μN → −μN in a few µs of stick), and with it the
+    friction moment about the block's CM: N1 and N2 JUMP by ≈ 2μW·H/(2B) = 10 % of the peak
+    of N.  A discontinuous exact solution cannot be compared pointwise at the jump, and the
+    compliant normal law (Drake) needs a few of its time constants to settle after it while
+    the regularised reference switches within v_eps/|ẍ|.  The window shrinks as the normal
+    law stiffens (measured: 20 ms at the default k_n, ≤ 3 ms at 30×) — see
+    test_friction_normal_forces_converge_to_constraint."""
+    x_ref, N_ref, v_ref = reference_mu(duration, d["t"][1] - d["t"][0], **reference)
     assert np.max(np.abs(d["x"] - x_ref)) < 0.01 * np.max(np.abs(x_ref))
-    # N: within 1 % of its peak, except for 20 ms after each velocity reversal, where the
-    # friction moment flips and the compliant normal law rings (Drake) while the regularised
-    # reference switches within v_eps; there within 10 %.
     dN = np.max(np.abs(d["N"] - N_ref), axis=1)
     rev = np.concatenate([reversals(d["t"], v_ref), reversals(d["t"], d["vx"])])
-    near = np.any((d["t"][:, None] >= rev[None, :] - 0.005) & (d["t"][:, None] <= rev[None, :] + 0.02), axis=1)
+    near = np.any((d["t"][:, None] >= rev[None, :] - 0.0011) & (d["t"][:, None] <= rev[None, :] + window_s), axis=1)
     assert np.max(dN[~near]) < 0.01 * np.max(N_ref)
-    assert np.max(dN) < 0.10 * np.max(N_ref)
+    assert np.max(dN) < near_tol * np.max(N_ref)
     assert np.mean(near) < 0.05
 
 
@@ -165,6 +175,32 @@ def test_friction_matches_reference_and_sticks(ldm_mu):
     assert np.all(np.abs(d["x"][last]) <= 0.07 * R * 1.001)
     assert np.ptp(d["x"][last]) < 1e-5
     assert np.all(np.abs(d["vx"][last]) < 1e-3)
+
+
+@pytest.mark.slow
+def test_friction_normal_forces_converge_to_constraint():
+    """The compliant normal law converges to the exact constraint reaction: with
+    k_n = 30× the default (6e5·W_i/R, static penetration 1.7e-6·R), ζ_n = 0.7 and RK3 at
+    accuracy 3e-6, against the reference at v_eps = 0.2 mm/s, dt = 0.2 ms, over 10 s at 1 ms
+    outputs: x within 1 % and N within 1 % of their peaks at every output time except ≤ 3 ms
+    after each velocity reversal or stop (the jump of N there: see assert_matches_reference),
+    and within 3.5 % there.  Measured: x 0.43 %; N above 1 % at 8 one-millisecond samples,
+    all ≤ 2 ms after the five friction jumps (0.475, 1.492, 2.501, 3.504, 4.505 s), ≤ 3.1 %.
+    At the default k_n the same holds outside 20 ms windows (test above); at accuracy 1e-5 an
+    integrator error of 1.04 % appeared once at 4.423 s, mid-slide."""
+    m = model("ldm", mu=0.07)
+    m = m.with_changes(bearings=[dc.replace(b, fps=dc.replace(b.fps, normal_stiffness_N_per_m=30 * 2.0e4 * W / 2,
+                                                                normal_damping_ratio=0.7)) for b in m.bearings])
+    r = Runner(m, Excitation.impulse((2.0, 0.0)), SimulatorConfig(
+        integration_scheme="runge_kutta3", accuracy=3e-6, max_step_size=0.01, use_error_control=True,
+        publish_every_time_step=False))
+    res = r.run(10.0, 0.001)
+    b = r.building
+    qi, vi, nq = b.layout.base.q_index, b.layout.base.v_index, b.layout.nq
+    d = dict(t=res.time_s, x=res.plant_state[:, qi["x"]], vx=res.plant_state[:, nq + vi["x"]])
+    d.update(fps_history(b, res))
+    assert_matches_reference(d, 10.0, window_s=0.003, near_tol=0.035, v_eps_m_s=2e-4, dt_s=2e-4)
+    assert res.energy_balance_error < 5e-3
 
 
 @pytest.mark.slow
