@@ -30,7 +30,15 @@ flatSliderBearing by its own return map at every Newton iteration (μ from the t
 velocity).  Stated differences: OpenSees is small-rotation (rigid links linear in θ,
 sensor a = a_O + θ̈·ẑ×r); scipy and drakeiso are exact in θ.
 
-Both peers handle only release tests (no ground motion); both return the sensor
+FPS under ground motion (SDM only; bench case c, Example 2): :func:`scipy_fps_ground_motion`
+(solve_ivp of drakeiso's SDM equations: compliant normal law, elastic–perfectly-plastic
+friction with the stick spring, the upper floors' vertical tie; small base rotations) and
+:func:`opensees_fps_ground_motion` (four ``singleFPBearing`` elements, a small-deformation
+element, on rigid links from the base node; the storey springs on a node rigidly linked to the
+base at the roof's height).  :func:`drakeiso_fps_responses` reads the same responses from a
+drakeiso run.  See their docstrings for the stated differences.
+
+The release peers handle only release tests (no ground motion); both return the sensor
 accelerations (absolute plan acceleration of the sensor point along its direction, which
 turns with the floor in scipy_release) and the base displacement at the output times.
 """
@@ -610,6 +618,556 @@ def opensees_release(model, u0_m, duration_s, dt_out_s=0.005, dt_s=0.001, push_s
                        "elements": n_eles, "bearing_elements": n_bearing_eles,
                        "push_force_N": float(np.hypot(push_force[0], push_force[1])),
                        "push_moment_N_m": float(push_force[2])})
+
+
+# ----------------------------------------------------------------------------------------
+# FPS under ground motion (SDM): scipy solve_ivp peer and OpenSeesPy peer
+# ----------------------------------------------------------------------------------------
+@dc.dataclass
+class FPSPeerResult:
+    """Output of an FPS ground-motion peer run (SI), at the output times.
+
+    floor_displacement_m (n, n_floors, 2): plan displacement of each floor's centre of mass
+    relative to the ground; bearing_displacement_m (n, n_bearings, 2): plan displacement of
+    each bearing point P (the isolator displacement, world axes); normal_force_N
+    (n, n_bearings), compression > 0; base_shear_N (n, 2): sum of the isolators' horizontal
+    forces ON the structure."""
+
+    time_s: np.ndarray
+    floor_displacement_m: np.ndarray
+    bearing_displacement_m: np.ndarray
+    normal_force_N: np.ndarray
+    base_shear_N: np.ndarray
+    wall_time_s: float
+    info: dict
+
+
+def _fps_check(model):
+    """Per-bearing FPS parameters (the documented defaults of drakeiso.bearings.fps, computed
+    here from the model file): rows (R m, μ, k_n N/m, c_n N·s/m, k_s N/m), weight per bearing
+    W_i = W/n_FPS (N).  Only SDM bearings with constant μ, and no other bearing law."""
+    from drakeiso.bearings.fps import K_N_FACTOR
+    if not model.bearings or any(b.fps is None for b in model.bearings):
+        raise NotImplementedError("FPS peers: every bearing must be an FPS")
+    for b in model.bearings:
+        if b.hysteresis is not None or b.friction is not None or b.viscous_N_s_per_m:
+            raise NotImplementedError("FPS peers: FPS bearings without other laws only")
+        if b.fps.model != "SDM":
+            raise NotImplementedError("FPS peers model the SDM only (plane + spring N/R)")
+        if b.fps.mu_slow >= 0 and b.fps.mu_slow != b.fps.mu:
+            raise NotImplementedError("FPS peers: constant friction coefficient only")
+    if model.rigid and len(model.floors) > 1:
+        raise NotImplementedError("FPS peers: flexible superstructure (or a single floor) only")
+    g = model.gravity_m_s2
+    Wi = model.total_mass_kg * g / len(model.bearings)
+    rows = []
+    for b in model.bearings:
+        s = b.fps
+        kn = s.normal_stiffness_N_per_m or K_N_FACTOR * Wi / s.radius_m
+        cn = 2.0 * s.normal_damping_ratio * np.sqrt(kn * Wi / g)
+        rows.append((s.radius_m, s.mu, kn, cn, s.stick_stiffness_N_per_m or kn))
+    return np.array(rows), Wi
+
+
+def _ground_interp(time_s, acc):
+    """First-order hold of a ground acceleration (n, 1..3) m/s², zero outside the record."""
+    t = np.asarray(time_s, float)
+    a = np.asarray(acc, float)
+    if a.ndim == 1:
+        a = a[:, None]
+    a = np.column_stack([a, np.zeros((len(a), 3 - a.shape[1]))])
+    return t, a
+
+
+class _FPSGroundODE:
+    """The SDM Example-2 equations (drakeiso.bearings.fps, module docstring) written again,
+    to first order in the base's rotations (rx, ry, rz ~ 1e-5 rad here; drakeiso is exact).
+
+    Bodies: the base floor with DOFs [plan DOFs of the model, z, rx (if y), ry (if x)]; each
+    upper floor with [plan DOFs, z].  Diagonal mass (m; I_x, I_y from rocking_inertia_kg_m2;
+    I_z).  State y = [q, v, p (2 per bearing)], relative coordinates (q = 0 at rest without
+    gravity), forces:
+
+    * gravity −m·g on every z, ground motion −m·a_g on every translation (first-order hold);
+    * condensed superstructure on the plan DOFs (floor-major as model.K):
+      f = −λk·K·u − a·K·u̇, a = model.damping_coefficient();
+    * bearing k at p_k = (plan position − base CM, −h_c) from the base CM (h_c = height of the
+      base CM above the sliding plane): d_k = t + θ×p_k, ḋ_k = ṫ + θ̇×p_k;
+      penetration δ = −d_z, N = max(0, k_n·δ + c_n·δ̇) (no tension);
+      force ON the structure at P_k: F = (−(N/R)·d_xy − f_k, N) (SDM: plane + spring N/R, no
+      P-Δ moment), moment p_k × F on (rx, ry, rz);
+    * friction f_k: elastic–perfectly-plastic element (stick spring k_s, the regularisation;
+      no velocity regularisation, v_eps not used): e = d_xy − p, u_y = μN/k_s,
+      f = k_s·min(1, u_y/|e|)·e, flow ṗ = n·max(0, n·ḋ_xy − u̇_y) on |e| ≥ u_y, n = e/|e|,
+      u̇_y = μ·Ṅ/k_s with Ṅ = k_n·δ̇ + c_n·δ̈ (δ̈ from the accelerations, which do not
+      depend on ṗ: exact consistency).  drakeiso's stick element differs by its stick dashpot
+      c_s = 2·0.1·sqrt(k_s·W_i/g) (it damps the µm stick vibration) and by the stick stiffness
+      in parallel with N/R (k_s + N/R in stick, here k_s + N/R too since N/R acts on d);
+    * upper floor j (drakeiso.bearings.fps.SuperstructureTie, same reading): vertical tie
+      Δ_j = z_j − (z_b − ry·d_x + rx·d_y), d = X_j + u_j − u_b (plan, m), force
+      −(k_j·Δ_j + c_j·Δ̇_j)·∂Δ_j/∂q with k_j = m_j·ω², c_j = 2ζ·m_j·ω (ω = TIE_OMEGA_RAD_S,
+      ζ = TIE_DAMPING_RATIO), and the overturning couple of the storey force f_j (condensed
+      stiffness + damping force on floor j): M_y = −h_j·f_jx on ry, M_x = +h_j·f_jy on rx.
+    """
+
+    YIELD_TOL = 1e-9
+
+    def __init__(self, model, ground_time_s, ground_acc_m_s2):
+        from drakeiso.bearings.fps import TIE_DAMPING_RATIO, TIE_OMEGA_RAD_S
+        self.model = model
+        self.P, self.Wi = _fps_check(model)
+        self.g = model.gravity_m_s2
+        self.tg, self.ag = _ground_interp(ground_time_s, ground_acc_m_s2)
+        plan = list(model.dofs)
+        floors = model.floors if not model.rigid else model.floors[:1]
+        base_dofs = plan + ["z"] + (["rx"] if "y" in plan else []) + (["ry"] if "x" in plan else [])
+        self.idx, self.mass, n = [], [], 0
+        for j, f in enumerate(floors):
+            names = base_dofs if j == 0 else plan + ["z"]
+            d = {}
+            for name in names:
+                d[name] = n
+                n += 1
+                self.mass.append({"rx": f.inertia_xy_kg_m2[0], "ry": f.inertia_xy_kg_m2[1],
+                                  "rz": f.inertia_z_kg_m2}.get(name, f.mass_kg))
+            self.idx.append(d)
+        if model.rigid:  # one body: the lumped building (mass, inertia about the common CM)
+            self.mass = []
+            m = np.array([f.mass_kg for f in model.floors])
+            M = m.sum()
+            zc = float(np.sum(m * [f.elevation_m for f in model.floors]) / M)
+            for name in base_dofs:
+                self.mass.append(M if name in "xyz" else float(
+                    sum(f.inertia_z_kg_m2 for f in model.floors) if name == "rz" else
+                    sum(f.inertia_xy_kg_m2[0 if name == "rx" else 1] + fm * (f.elevation_m - zc) ** 2
+                        for f, fm in zip(model.floors, m))))
+            self.hc = zc
+        else:
+            self.hc = float(model.floors[0].elevation_m)
+        self.n = n
+        self.minv = 1.0 / np.array(self.mass, float)
+        self.nb = len(model.bearings)
+        c0 = np.asarray(floors[0].com_m, float)
+        self.pk = np.array([[*(np.asarray(b.position_m, float) - c0), -self.hc] for b in model.bearings])
+        self.flex = (not model.rigid) and bool(np.any(model.K))
+        if self.flex:
+            self.cond = np.array([self.idx[j][d] for j in range(len(floors)) for d in plan])
+            self.Kk = model.lambda_k * np.asarray(model.K, float)
+            self.Ca = model.damping_coefficient() * np.asarray(model.K, float)
+        self.ties = []
+        for j in range(1, len(floors)):
+            mj = floors[j].mass_kg
+            self.ties.append(dict(j=j, X=np.asarray(floors[j].com_m, float) - c0,
+                                  h=floors[j].elevation_m - floors[0].elevation_m,
+                                  k=mj * TIE_OMEGA_RAD_S ** 2, c=2.0 * TIE_DAMPING_RATIO * mj * TIE_OMEGA_RAD_S))
+        self.grav = np.zeros(n)
+        self.gmat = np.zeros((n, 3))
+        for j, d in enumerate(self.idx):
+            for k, name in enumerate(("x", "y", "z")):
+                if name in d:
+                    self.gmat[d[name], k] = -self.mass[d[name]]
+            self.grav[d["z"]] = -self.mass[d["z"]] * self.g
+        self.nfev = 0
+        self.Pt = tuple(self.P.T)
+        self._prepare()
+
+    def _g(self, vec, j, name):
+        i = self.idx[j].get(name)
+        return vec[..., i] if i is not None else 0.0
+
+    def _prepare(self):
+        """Index arrays into the padded vectors [q, 0] / [τ, sink] (absent DOFs -> n)."""
+        n = self.n
+        self.it = np.array([self.idx[0].get(k, n) for k in ("x", "y", "z")])
+        self.ir = np.array([self.idx[0].get(k, n) for k in ("rx", "ry", "rz")])
+        px, py, pz = self.pk.T
+        # θ×p = C·θ per bearing: rows of (θ×p)_x, _y, _z in terms of (rx, ry, rz)
+        self.cx = np.column_stack([np.zeros(self.nb), pz, -py])
+        self.cy = np.column_stack([-pz, np.zeros(self.nb), px])
+        self.cz = np.column_stack([py, -px, np.zeros(self.nb)])
+        for tie in self.ties:
+            j = tie["j"]
+            tie["iz"] = (self.idx[j]["z"], self.idx[0]["z"])
+            tie["ixy"] = np.array([self.idx[j].get("x", n), self.idx[0].get("x", n),
+                                   self.idx[j].get("y", n), self.idx[0].get("y", n)])
+        dg = np.diff(self.tg)
+        self.slope = np.diff(self.ag, axis=0) / dg[:, None] if len(self.tg) > 1 else np.zeros((0, 3))
+
+    def ground(self, t):
+        """a_g(t) (3,) m/s², first-order hold, zero outside the record."""
+        tg = self.tg
+        if t < tg[0] or t > tg[-1] or len(tg) < 2:
+            return np.zeros(3)
+        i = min(int(np.searchsorted(tg, t, side="right")) - 1, len(tg) - 2)
+        return self.ag[i] + self.slope[i] * (t - tg[i])
+
+    def bearings(self, q, v):
+        """d (nb,3) m, ḋ (nb,3) m/s of the bearing points (small rotations)."""
+        qe, ve = np.append(q, 0.0), np.append(v, 0.0)
+        th, w = qe[self.ir], ve[self.ir]
+        d = np.column_stack([self.cx @ th, self.cy @ th, self.cz @ th]) + qe[self.it]
+        dd = np.column_stack([self.cx @ w, self.cy @ w, self.cz @ w]) + ve[self.it]
+        return d, dd
+
+    def forces(self, t, y):
+        """Generalized forces τ (n; N, N·m) and the bearing quantities."""
+        n = self.n
+        q, v, p = y[:n], y[n:2 * n], y[2 * n:].reshape(self.nb, 2)
+        R, mu, kn, cn, ks = self.Pt
+        tau = np.zeros(n + 1)
+        tau[:n] = self.grav + self.gmat @ self.ground(t)
+        d, dd = self.bearings(q, v)
+        Ntr = -(kn * d[:, 2] + cn * dd[:, 2])
+        N = np.maximum(Ntr, 0.0)
+        uy = mu * N / ks
+        e = d[:, :2] - p
+        en = np.sqrt(e[:, 0] ** 2 + e[:, 1] ** 2)
+        inv = 1.0 / np.maximum(en, 1e-300)
+        f = (ks * np.minimum(1.0, uy * inv))[:, None] * e
+        F = np.empty((self.nb, 3))
+        F[:, :2] = -(N / R)[:, None] * d[:, :2] - f
+        F[:, 2] = N
+        pk = self.pk
+        # Σ p×F = Σ (p_y F_z − p_z F_y, p_z F_x − p_x F_z, p_x F_y − p_y F_x)
+        M = np.array([np.dot(pk[:, 1], F[:, 2]) - np.dot(pk[:, 2], F[:, 1]),
+                      np.dot(pk[:, 2], F[:, 0]) - np.dot(pk[:, 0], F[:, 2]),
+                      np.dot(pk[:, 0], F[:, 1]) - np.dot(pk[:, 1], F[:, 0])])
+        tau[self.it] += F.sum(0)
+        tau[self.ir] += M
+        fs = np.zeros(n + 1)
+        if self.flex:
+            c = self.cond
+            fs[c] = -(self.Kk @ q[c] + self.Ca @ v[c])
+            tau += fs
+        if self.ties:
+            qe, ve = np.append(q, 0.0), np.append(v, 0.0)
+            rx, ry = qe[self.ir[0]], qe[self.ir[1]]
+            for tie in self.ties:
+                izj, izb = tie["iz"]
+                ixj, ixb, iyj, iyb = tie["ixy"]
+                dx = tie["X"][0] + qe[ixj] - qe[ixb]
+                dy = tie["X"][1] + qe[iyj] - qe[iyb]
+                idx = np.array([izj, izb, self.ir[1], self.ir[0], ixj, ixb, iyj, iyb])
+                J = np.array([1.0, -1.0, dx, -dy, ry, -ry, -rx, rx])
+                Dl = qe[izj] - (qe[izb] - ry * dx + rx * dy)
+                Ft = tie["k"] * Dl + tie["c"] * np.dot(J, ve[idx])
+                np.subtract.at(tau, idx, Ft * J)
+                tau[self.ir[1]] -= tie["h"] * fs[ixj]  # M_y = −h·f_x (sink when absent)
+                tau[self.ir[0]] += tie["h"] * fs[iyj]  # M_x = +h·f_y
+        aux = dict(d=d, dd=dd, N=N, Ntr=Ntr, uy=uy, e=e, en=en, inv=inv, F=F)
+        return tau[:n], aux
+
+    def rhs(self, t, y):
+        self.nfev += 1
+        n = self.n
+        tau, x = self.forces(t, y)
+        a = tau * self.minv
+        R, mu, kn, cn, ks = self.Pt
+        ae = np.append(a, 0.0)
+        dddz = ae[self.it[2]] + self.cz @ ae[self.ir]  # d̈_z (first order: no centripetal terms)
+        Ndot = np.where(x["Ntr"] > 0.0, kn * (-x["dd"][:, 2]) + cn * (-dddz), 0.0)
+        e, en, inv, dd = x["e"], x["en"], x["inv"], x["dd"]
+        rate = (e[:, 0] * dd[:, 0] + e[:, 1] * dd[:, 1]) * inv - mu * Ndot / ks
+        lam = np.where((en >= x["uy"] * (1 - self.YIELD_TOL)) & (rate > 0) & (en > 0), rate * inv, 0.0)
+        return np.concatenate([y[n:2 * n], a, (lam[:, None] * e).ravel()])
+
+    def equilibrium(self):
+        """Initial state at rest: vertical equilibrium of z, rx, ry (base) and z_j (Newton on
+        the vertical accelerations = 0, finite-difference Jacobian; N is linear in contact)."""
+        n = self.n
+        y = np.zeros(2 * n + 2 * self.nb)
+        vert = [self.idx[0][k] for k in ("z", "rx", "ry") if k in self.idx[0]] + \
+               [self.idx[t["j"]]["z"] for t in self.ties]
+        kn_sum = float(self.P[:, 2].sum())
+        y[self.idx[0]["z"]] = -self.model.total_mass_kg * self.g / kn_sum
+        for t in self.ties:
+            y[self.idx[t["j"]]["z"]] = y[self.idx[0]["z"]] - self.g / (t["k"] / self.mass[self.idx[t["j"]]["z"]])
+        saved = self.ag
+        self.ag = np.zeros_like(self.ag)
+
+        def res(yy):
+            return (self.forces(0.0, yy)[0] * self.minv)[vert]
+        h = 1e-10
+        for _ in range(20):
+            r0 = res(y)
+            J = np.zeros((len(vert), len(vert)))
+            for c, i in enumerate(vert):
+                yp = y.copy()
+                yp[i] += h
+                J[:, c] = (res(yp) - r0) / h
+            step = np.linalg.solve(J, r0)
+            y[vert] -= step
+            if np.max(np.abs(step)) < 1e-15:
+                break
+        self.ag = saved
+        return y
+
+    def outputs(self, t, Y):
+        """Floor plan displacements, bearing displacements, N, base shear at times t."""
+        nt = len(t)
+        nfl = len(self.idx)
+        fl = np.zeros((nt, nfl, 2))
+        bd = np.zeros((nt, self.nb, 2))
+        Nh = np.zeros((nt, self.nb))
+        V = np.zeros((nt, 2))
+        for i in range(nt):
+            _, x = self.forces(t[i], Y[i])
+            for j in range(nfl):
+                fl[i, j] = self._g(Y[i], j, "x"), self._g(Y[i], j, "y")
+            bd[i] = x["d"][:, :2]
+            Nh[i] = x["N"]
+            V[i] = x["F"][:, :2].sum(0)
+        return fl, bd, Nh, V
+
+
+def scipy_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s, dt_out_s=0.005,
+                            rtol=1e-8, atol=1e-10, method="RK45") -> FPSPeerResult:
+    """FPS building (SDM bearings) under a ground acceleration history, by solve_ivp.
+
+    The equations are those of :class:`_FPSGroundODE` (drakeiso's SDM with its compliant
+    normal law, stick–slip friction as an elastic–perfectly-plastic element with the stick
+    spring k_s, and the vertical tie of the upper floors), written from the model file and
+    the documented defaults (k_n = K_N_FACTOR·W_i/R, c_n = 2ζ_n·sqrt(k_n·W_i/g), k_s = k_n)
+    without drakeiso's Drake systems; small rotations of the base.  Why not the paper's
+    augmented formulation (drakeiso.reference.fps_augmented, Eq. 24)?  Example 2 carries
+    one rigid slab on FOUR isolators: with rigid constraints the four normal forces are
+    statically indeterminate and Eq. 24's matrix is singular (the reference solver itself
+    refuses more than three isolators per rigid body); the compliant normal law of drakeiso
+    resolves them, so the peer keeps it.
+
+    ``ground_acc_m_s2`` (n, 1..3): a_x[, a_y[, a_z]] (m/s²) at ``ground_time_s`` (s),
+    first-order hold as drakeiso's TrajectorySource.  Starts at rest in static equilibrium
+    (penetration δ = W_i/k_n under each bearing).  atol is absolute on every state (m, rad,
+    m/s, rad/s, m); 1e-10 resolves the stick range μN/k_s = 3.7 µm of Example 2 to ~3e-5."""
+    from scipy.integrate import solve_ivp
+    ode = _FPSGroundODE(model, ground_time_s, ground_acc_m_s2)
+    n_out = int(np.floor(duration_s / dt_out_s + 1e-9)) + 1
+    t_eval = np.arange(n_out) * dt_out_s
+    t0 = time.perf_counter()
+    y0 = ode.equilibrium()
+    sol = solve_ivp(ode.rhs, (0.0, t_eval[-1]), y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp failed: {sol.message}")
+    Y = sol.y.T
+    fl, bd, Nh, V = ode.outputs(t_eval, Y)
+    wall = time.perf_counter() - t0
+    return FPSPeerResult(t_eval, fl, bd, Nh, V, wall,
+                         {"method": method, "rtol": rtol, "atol": atol, "nfev": int(sol.nfev),
+                          "n_states": len(y0), "friction": "elastic-perfectly-plastic, k_s = stick stiffness",
+                          "rotations": "small (first order)"})
+
+
+def opensees_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s, dt_out_s=0.005,
+                               dt_s=0.001, tol=1e-9, verbose=False) -> FPSPeerResult:
+    """The SDM FPS building under a ground acceleration history in OpenSeesPy.
+
+    OpenSees's ``singleFPBearing`` (SingleFPSimple3d) is a small-deformation element: shear
+    force (N/R_eff)·u + friction from an elastic–plastic element (initial stiffness kInit,
+    yield μN, Coulomb), the sliding surface's vertical rise neglected (no -inclVertDisp), so
+    it is compared with drakeiso's SDM, never with the LDM.  Model (3-D, 6 DOFs per node):
+
+    * base floor: one node at its centre of mass (mass m, m, m, I_x, I_y, I_z), DOFs x, y, z,
+      rx, ry, rz free as in drakeiso (plan DOFs of the model, z, rx if y, ry if x);
+    * one upper floor (two-floor buildings only): a node at its centre of mass (m, m, m and
+      I_z), plan DOFs and z free, rocking fixed; an auxiliary node at the same point
+      ``rigidLink beam``-ed to the base node carries the storey: the condensed λk·K
+      (+ a·K damping, a = model.damping_coefficient()) as zeroLength springs between it and
+      the floor node, per DOF type x / y / rz (K with coupling between DOF types raises
+      NotImplementedError), plus the vertical tie k_j = m_j·ω², c_j = 2ζ·m_j·ω of
+      drakeiso.bearings.fps.SuperstructureTie; because the auxiliary node is at the floor's
+      height h_j above the base centre of mass, the storey force reaches the base with the
+      overturning couple h_j·f_j of drakeiso's tie (its x is x_b + h_j·ry, ~3e-5 m off);
+    * each bearing: a ``singleFPBearing`` from a fixed ground node (iNode, which takes the
+      element's P-Δ moment: drakeiso's SDM applies no P-Δ to the structure) to a node at the
+      bearing point rigidLink-ed to the base node; R_eff = R, kInit = k_s, Coulomb μ, axial
+      material Elastic(k_n, c_n) (compliant normal law, the same k_n, c_n as drakeiso; the
+      element zeroes the shear when the axial force turns to tension: uplift);
+    * gravity by a static step (loads −m·g, held constant), then ``UniformExcitation`` of the
+      record (Path time series, linear interpolation) in x, y, z for the non-zero components;
+      Newmark average acceleration, fixed ``dt_s``, Newton, NormDispIncr ``tol`` (m); the
+      element's own shear iteration at tolerance 1e-12·μ·W_i N (its default, 1e-12 N absolute,
+      is below the round-off of 5e4 N shear forces and fails).
+    Stated differences to drakeiso's SDM: the element's normal force includes the shear's
+    component along the dish normal (N = P + V·u/R), i.e. +(u/R)² + μ·u/R ≈ +2.5 % at
+    u = 0.2 m, R = 1.5 m; its stick stiffness is kInit in total (drakeiso: k_s + N/R); no
+    stick dashpot; small rotations.  Outputs as :class:`FPSPeerResult` (N = −axial basic force)."""
+    import openseespy.opensees as ops
+
+    Prow, Wi = _fps_check(model)
+    if model.rigid or len(model.floors) not in (1, 2):
+        raise NotImplementedError("opensees_fps_ground_motion: one or two floors, flexible superstructure")
+    from drakeiso.bearings.fps import TIE_DAMPING_RATIO, TIE_OMEGA_RAD_S
+    tg, ag = _ground_interp(ground_time_s, ground_acc_m_s2)
+    dofs = list(model.dofs)
+    g = model.gravity_m_s2
+    PLAN = {"x": 1, "y": 2, "rz": 6}
+    t0 = time.perf_counter()
+    ops.wipe()
+    if not verbose:
+        ops.logFile(os.devnull, "-noEcho")
+    ops.model("basic", "-ndm", 3, "-ndf", 6)
+    f0 = model.floors[0]
+    c0 = np.asarray(f0.com_m, float)
+    hc = float(f0.elevation_m)
+    BASE, ROOF, AUX, GROUND = 1, 2, 3, 100000
+    ops.node(BASE, float(c0[0]), float(c0[1]), hc)
+    ops.mass(BASE, f0.mass_kg, f0.mass_kg, f0.mass_kg, *map(float, f0.inertia_xy_kg_m2), f0.inertia_z_kg_m2)
+    free_base = {1: "x" in dofs, 2: "y" in dofs, 3: True, 4: "y" in dofs, 5: "x" in dofs, 6: "rz" in dofs}
+    ops.fix(BASE, *[0 if free_base[k] else 1 for k in range(1, 7)])
+    ops.node(GROUND, 0.0, 0.0, 0.0)
+    ops.fix(GROUND, *[1] * 6)
+    tag = {"mat": 0, "ele": 0}
+
+    def newmat(*args):
+        tag["mat"] += 1
+        ops.uniaxialMaterial(args[0], tag["mat"], *args[1:])
+        return tag["mat"]
+
+    def newele(*args):
+        tag["ele"] += 1
+        ops.element(args[0], tag["ele"], *args[1:])
+        return tag["ele"]
+
+    zero = newmat("Elastic", 0.0)
+    bearing_eles, tops = [], []
+    for k, b in enumerate(model.bearings):
+        R, mu, kn, cn, ks = Prow[k]
+        x, y = map(float, b.position_m)
+        gk, tk = 1000 + k, 2000 + k
+        ops.node(gk, x, y, 0.0)
+        ops.fix(gk, *[1] * 6)
+        ops.node(tk, x, y, 0.0)
+        ops.rigidLink("beam", BASE, tk)
+        ops.frictionModel("Coulomb", k + 1, float(mu))
+        axial = newmat("Elastic", float(kn), float(cn))
+        bearing_eles.append(newele("singleFPBearing", gk, tk, k + 1, float(R), float(ks), "-P", axial,
+                                   "-T", zero, "-My", zero, "-Mz", zero, "-orient", 0, 0, 1, 1, 0, 0,
+                                   "-iter", 100, 1e-12 * float(mu) * Wi + 1e-9))
+        tops.append(tk)
+    loads = {BASE: f0.mass_kg * g}
+    if len(model.floors) == 2:
+        f1 = model.floors[1]
+        X1 = np.asarray(f1.com_m, float)
+        ops.node(ROOF, float(X1[0]), float(X1[1]), float(f1.elevation_m))
+        ops.mass(ROOF, f1.mass_kg, f1.mass_kg, f1.mass_kg, 0.0, 0.0, f1.inertia_z_kg_m2)
+        ops.fix(ROOF, *[0 if (k == 3 or (k in (1, 2, 6) and {1: "x", 2: "y", 6: "rz"}[k] in dofs)) else 1
+                        for k in range(1, 7)])
+        ops.node(AUX, float(X1[0]), float(X1[1]), float(f1.elevation_m))
+        ops.rigidLink("beam", BASE, AUX)
+        loads[ROOF] = f1.mass_kg * g
+        kt = f1.mass_kg * TIE_OMEGA_RAD_S ** 2
+        ct = 2.0 * TIE_DAMPING_RATIO * f1.mass_kg * TIE_OMEGA_RAD_S
+        newele("zeroLength", AUX, ROOF, "-mat", newmat("Elastic", kt, ct), "-dir", 3)
+        if np.any(model.K):
+            K = np.asarray(model.K, float)
+            nd = len(dofs)
+            kind = [dofs[i % nd] for i in range(len(K))]
+            for i, j in zip(*np.nonzero(K)):
+                if kind[i] != kind[j]:
+                    raise NotImplementedError("opensees_fps_ground_motion: K couples different DOF types")
+            lk, a = model.lambda_k, model.damping_coefficient()
+            for name in dofs:
+                sel = [i for i in range(len(K)) if kind[i] == name]  # floor 0, floor 1
+                nodes = [AUX, ROOF]
+                for i, j, kk in _spring_decomposition(K[np.ix_(sel, sel)]):
+                    newele("zeroLength", GROUND if j is None else nodes[j], nodes[i], "-mat",
+                           newmat("Elastic", lk * kk, a * kk), "-dir", PLAN[name])
+
+    def analysis(kind):
+        ops.constraints("Transformation")
+        ops.numberer("RCM")
+        ops.system("UmfPack")
+        ops.test("NormDispIncr", tol, 50)
+        ops.algorithm("Newton")
+        if kind == "Static":
+            ops.integrator("LoadControl", 0.1)
+        else:
+            ops.integrator("Newmark", 0.5, 0.25)
+        ops.analysis(kind)
+
+    ops.timeSeries("Linear", 1)
+    ops.pattern("Plain", 1, 1)
+    for nd_, w in loads.items():
+        ops.load(nd_, 0.0, 0.0, -float(w), 0.0, 0.0, 0.0)
+    analysis("Static")
+    if ops.analyze(10) != 0:
+        raise RuntimeError("OpenSees gravity step failed")
+    ops.loadConst("-time", 0.0)
+    ops.wipeAnalysis()
+    for k in range(3):
+        if np.any(ag[:, k]):
+            ops.timeSeries("Path", 10 + k, "-time", *map(float, tg), "-values", *map(float, ag[:, k]))
+            ops.pattern("UniformExcitation", 10 + k, k + 1, "-accel", 10 + k)
+    analysis("Transient")
+
+    n_out = int(np.floor(duration_s / dt_out_s + 1e-9)) + 1
+    every = int(round(dt_out_s / dt_s))
+    if abs(every * dt_s - dt_out_s) > 1e-12:
+        raise ValueError("dt_out_s must be a multiple of dt_s")
+    nfl = len(model.floors)
+    fl = np.zeros((n_out, nfl, 2))
+    bd = np.zeros((n_out, len(tops), 2))
+    Nh = np.zeros((n_out, len(tops)))
+    V = np.zeros((n_out, 2))
+
+    def sample(i):
+        for j, nd_ in enumerate((BASE, ROOF)[:nfl]):
+            u = ops.nodeDisp(nd_)
+            fl[i, j] = u[0], u[1]
+        for k, (e, tk) in enumerate(zip(bearing_eles, tops)):
+            u = ops.nodeDisp(tk)
+            bd[i, k] = u[0], u[1]
+            Nh[i, k] = -ops.eleResponse(e, "basicForce")[0]
+            fr = ops.eleForce(e)
+            V[i] -= fr[6], fr[7]
+
+    sample(0)
+    for i in range(1, n_out):
+        if ops.analyze(every, dt_s) != 0:
+            raise RuntimeError(f"OpenSees transient failed at t = {ops.getTime():.4f} s")
+        sample(i)
+    wall = time.perf_counter() - t0
+    ops.wipe()
+    return FPSPeerResult(np.arange(n_out) * dt_out_s, fl, bd, Nh, V, wall,
+                         {"integrator": "Newmark average acceleration (gamma=1/2, beta=1/4)", "dt_s": dt_s,
+                          "test": f"NormDispIncr {tol:g}, Newton", "element": "singleFPBearing (SDM-type)",
+                          "elements": tag["ele"]})
+
+
+def drakeiso_fps_responses(runner, result, wall_time_s=float("nan")) -> FPSPeerResult:
+    """The responses the FPS peers report, read from a drakeiso run (not a peer: drakeiso's own
+    outputs).  Floor displacements from the plant state; bearing displacements from the FPS
+    bank's exact kinematics (P − P₀, world plan axes); base shear from Newton's law on the
+    plan DOFs, V = Σ_j m_j·a_j (a_j the absolute acceleration of floor j's centre of mass
+    along x and y, read from sensors at the floor centres of mass: every horizontal force
+    other than the isolators' is internal, the tie's plan terms ±F·r cancel between floors);
+    NaN when a floor has no such sensor.  Normal forces: drakeiso.bearings.fps.fps_history."""
+    from drakeiso.bearings.fps import fps_history
+    b = runner.building
+    lay, model = b.layout, b.model
+    S = result.plant_state
+    nt = len(result.time_s)
+    fl = np.zeros((nt, len(model.floors), 2))
+    for j in range(len(model.floors)):
+        dofs = lay.body_dofs[lay.body_of(0, j)]
+        for k, name in enumerate(("x", "y")):
+            if name in dofs:
+                fl[:, j, k] = S[:, dofs[name][0]]
+    bank = b.banks["fps"]
+    bd = np.array([bank.kinematics(x)[0] for x in S])
+    V = np.zeros((nt, 2))
+    for k, dvec in enumerate(((1.0, 0.0), (0.0, 1.0))):
+        for j, f in enumerate(model.floors):
+            col = [i for i, s in enumerate(model.sensors) if s.floor == j
+                   and np.allclose(np.append(s.direction, [0.0] * (3 - len(s.direction))), [*dvec, 0.0])
+                   and np.allclose(s.position_m, f.com_m)]
+            if not col:
+                V[:, k] = np.nan
+                break
+            V[:, k] += f.mass_kg * result.sensor_accelerations_m_s2[:, col[0]]
+    h = fps_history(b, result)
+    return FPSPeerResult(result.time_s, fl, bd, h["N"], V, wall_time_s,
+                         {"steps": result.steps, "derivative_evaluations": result.derivative_evaluations})
 
 
 # ----------------------------------------------------------------------------------------
