@@ -8,8 +8,17 @@ output 200 Hz):
   b  the full Solarino model: 10 condensed DOFs (x, rz per floor, Table 3, λk, λc of
      Table 4) on 12 THM rubber bearings + 13 CCFM sliders at plan positions
      (models/solarino/solarino_bearings.yaml), 30 s
-  c  FPS Example 2 frame under the Newhall record: skipped with a message while
-     models/almazan_example2/ does not exist, and while the peers have no FPS law
+  c  FPS Example 2 frame (models/almazan_example2/almazan_example2_sdm.yaml: slab + roof,
+     6 condensed DOFs, four upward SDM FPS, R = 1.5 m, μ = 0.05) under the first
+     --duration-c s (default 10) of the Newhall record (RSN1044_NORTHR_NWH360, x), read from
+     ../shared/ground_motions (skipped with a message when absent; never copied here).
+     Codes: drakeiso default config (reference) and fixed-step RK3 h = 2 ms (run only if
+     ω_max·h ≤ 1.5, ω_max = fps_fastest_mode_rad_s = 511 rad/s: 1.02); scipy solve_ivp RK45
+     of the same SDM equations (drakeiso.peers.scipy_fps_ground_motion); OpenSeesPy with four
+     singleFPBearing elements (drakeiso.peers.opensees_fps_ground_motion; OpenSees's FPS
+     element is a small-deformation model, hence the SDM).  Compared responses (200 Hz):
+     roof and slab x displacement, the four isolators' x displacement, base shear V_x
+     low-passed at 20 Hz (all must be ≤ 1 %); raw base shear and normal forces reported.
 plus, with --batch, the batch-throughput check of issue 5 part 2 (drakeiso's batch path
 against N serial OpenSeesPy runs; scripts/bench_batch.py is the full benchmark of part 2).
 
@@ -18,14 +27,16 @@ drakeiso fixed-step RK3 (h = 2 ms, the batch/identification config); scipy solve
 (rtol 1e-8, atol 1e-10) of the same ODE (drakeiso.peers.scipy_release); OpenSeesPy
 (drakeiso.peers.opensees_release: Newmark average acceleration, dt = 1 ms, Newton).
 
-Agreement is checked BEFORE times are reported: NRMSE = RMS(a − b)/RMS(b) over all samples
+Agreement is checked BEFORE times are reported (cases a, b): NRMSE = RMS(a − b)/RMS(b) over all samples
 and all sensor channels of the sensor accelerations (m/s², 200 Hz) against the reference;
 the base-displacement NRMSE is reported as well.  Limit 1 %.  A code that disagrees is
 marked NO and its time withheld; the script exits 1 if any code disagrees.
 
 Usage:
-  python scripts/bench_simulate.py [--duration 30] [--duration-b 30] [--quick] [--cases a,b,c]
-                                   [--batch --copies 16] [--out out/bench_simulate.json]
+  python scripts/bench_simulate.py [--duration 30] [--duration-b 30] [--duration-c 10] [--quick]
+                                   [--cases a,b,c] [--batch --copies 16] [--merge]
+                                   [--out out/bench_simulate.json]
+(--merge keeps the other cases of an existing --out JSON, e.g. to rerun only case c.)
 """
 from __future__ import annotations
 
@@ -57,7 +68,7 @@ U0 = 0.110  # m, test 6 of Table 1 (THM + CCFM)
 U0_BATCH = [0.104, 0.113, 0.110, 0.086, 0.089]  # tests 3/5/6/7/8
 DT_OUT = 0.005  # s (200 Hz)
 TOL = 0.01
-LOWPASS_HZ = {"a": 5.0, "b": 20.0}
+LOWPASS_HZ = {"a": 5.0, "b": 20.0, "c": 20.0}
 """Agreement is judged on zero-phase low-passed accelerations (the raw NRMSE is reported
 beside it): (a) 5 Hz, ten times the isolation frequency; (b) 20 Hz, above the four
 fixed-base modes that carry the post-release burst (4.5, 5.5, 15.5, 19.5 Hz; the next,
@@ -148,6 +159,129 @@ def release_case(name, model, T, log, lowpass_hz):
     return out
 
 
+# ---- case c: FPS Example 2 frame under the Newhall record ------------------------------
+RECORD = REPO.parent / "shared" / "ground_motions" / "RSN1044_NORTHR_NWH360.AT2"
+EXAMPLE2_SDM = EXAMPLE2 / "almazan_example2_sdm.yaml"
+DURATION_C = 10.0
+"""s of the record in case c: the first 10 s hold the strong-motion phase of Newhall 360
+(PGA 5.79 m/s² at 4.32 s, the isolators' peak displacement ~0.3 m at ~5 s) and drakeiso's
+error-controlled reference costs ~15–20 s of wall time per simulated second here (stick–slip
+events of four bearings, normal and stick modes at ~500 rad/s), so 10 s keeps one benchmark
+run within minutes on the shared 2-core machine."""
+OMEGA_H_MAX = 1.5
+"""Fixed-step RK3 is run only when ω_max·h ≤ 1.5 (ω_max = the FPS normal/stick/rocking mode)."""
+
+
+def _fastest_fps_mode(model):
+    """ω_max (rad/s) of the base on its FPS normal and stick springs."""
+    try:
+        from drakeiso.bearings.fps import fps_fastest_mode_rad_s
+        return fps_fastest_mode_rad_s(model)
+    except ImportError:  # older checkout: the same estimate from the peer's parameters
+        from drakeiso.peers import _fps_check
+        P, _ = _fps_check(model)
+        b = model.floors[0]
+        r = np.array([np.asarray(x.position_m, float) - b.com_m for x in model.bearings])
+        kn, ks = P[:, 2], P[:, 4]
+        w2 = [kn.sum() / b.mass_kg, ks.sum() / b.mass_kg, (kn * r[:, 1] ** 2).sum() / b.inertia_xy_kg_m2[0],
+              (kn * r[:, 0] ** 2).sum() / b.inertia_xy_kg_m2[1]]
+        return float(np.sqrt(max(w2)))
+
+
+def fps_responses(r):
+    """Compared responses of an FPSPeerResult: roof and slab x displacement (m), isolator x
+    displacement of the four bearings (m), base shear V_x (N; the isolators' force on the
+    structure) raw and low-passed (LOWPASS_HZ['c'])."""
+    V = r.base_shear_N[:, 0]
+    return {"roof_disp_x": r.floor_displacement_m[:, -1, 0], "slab_disp_x": r.floor_displacement_m[:, 0, 0],
+            "isolator_disp_x": r.bearing_displacement_m[..., 0], "base_shear_x": V,
+            "base_shear_x_lowpass": lowpass(V, LOWPASS_HZ["c"]) if np.all(np.isfinite(V)) else V,
+            "normal_force": r.normal_force_N}
+
+
+CHECKED_C = ("roof_disp_x", "slab_disp_x", "isolator_disp_x", "base_shear_x_lowpass")
+"""Responses whose NRMSE must be ≤ 1 % (the raw base shear and the normal forces are reported:
+they carry the µm stick vibration at ~80 Hz, damped in drakeiso by its stick dashpot and
+undamped in the peers' elastic–plastic elements)."""
+
+
+def fps_case(T, log):
+    """Case c: drakeiso (default config = reference; fixed-step RK3 if stable), scipy peer,
+    OpenSeesPy peer (singleFPBearing: SDM) on the SDM Example 2 frame."""
+    from drakeiso.io.at2 import read_at2
+    from drakeiso.peers import drakeiso_fps_responses, opensees_fps_ground_motion, scipy_fps_ground_motion
+    if not RECORD.is_file():
+        return {"skipped": f"{RECORD} not found (the Newhall record is not in the repository)"}
+    model = load_model(EXAMPLE2_SDM)
+    rec = read_at2(RECORD)
+    t = np.arange(0.0, min(T, rec.duration_s) + rec.dt_s / 2, rec.dt_s)
+    ax = np.interp(t, rec.time_s, rec.acceleration_m_s2, left=0.0, right=0.0)
+    ex = Excitation.ground_motion(t, ax)
+    codes, skipped = {}, {}
+
+    def drake(cfg, name):
+        log(f"[c] drakeiso {name} ...")
+        t0 = time.perf_counter()
+        runner = Runner(model, ex, cfg)
+        build = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        res = runner.run(T, DT_OUT, energy=False)
+        wall = time.perf_counter() - t0
+        r = drakeiso_fps_responses(runner, res, wall)
+        log(f"   {wall:.2f} s, {res.steps} steps")
+        return {"resp": fps_responses(r), "wall": wall, "config": cfg_dict(cfg), "steps": res.steps,
+                "nderiv": res.derivative_evaluations, "build": build}
+
+    codes["drakeiso"] = drake(DEFAULT_CONFIG, "default config")
+    w = _fastest_fps_mode(model)
+    if w * FIXED.max_step_size <= OMEGA_H_MAX:
+        codes["drakeiso_fixed"] = drake(FIXED, f"fixed-step RK3 h = {FIXED.max_step_size} s")
+    else:
+        skipped["drakeiso_fixed"] = f"ω_max·h = {w * FIXED.max_step_size:.2f} > {OMEGA_H_MAX}"
+    log("[c] scipy solve_ivp RK45 ...")
+    s = scipy_fps_ground_motion(model, t, ax, T, DT_OUT)
+    codes["scipy"] = {"resp": fps_responses(s), "wall": s.wall_time_s, "config": s.info}
+    log(f"   {s.wall_time_s:.2f} s")
+    if opensees_available():
+        log("[c] OpenSeesPy singleFPBearing ...")
+        try:
+            o = opensees_fps_ground_motion(model, t, ax, T, DT_OUT)
+            codes["opensees"] = {"resp": fps_responses(o), "wall": o.wall_time_s, "config": o.info}
+            log(f"   {o.wall_time_s:.2f} s")
+        except (NotImplementedError, RuntimeError) as e:
+            log(f"   SKIPPED: {e}")
+            skipped["opensees"] = str(e)
+    else:
+        log("[c] OpenSeesPy not importable: skipped")
+        skipped["opensees"] = "openseespy not importable"
+    ref = codes["drakeiso"]["resp"]
+    out = {"model": model.name, "source": str(EXAMPLE2_SDM.relative_to(REPO)), "rigid": model.rigid,
+           "bearings": len(model.bearings), "condensed_dofs": int(len(model.K)), "record": RECORD.name,
+           "excitation": "ground motion, x component", "duration_s": T, "dt_out_s": DT_OUT,
+           "fastest_fps_mode_rad_s": w, "lowpass_hz": LOWPASS_HZ["c"], "checked_responses": list(CHECKED_C),
+           "peak_roof_disp_m": float(np.max(np.abs(ref["roof_disp_x"]))),
+           "peak_isolator_disp_m": float(np.max(np.abs(ref["isolator_disp_x"]))),
+           "peak_base_shear_over_W": float(np.max(np.abs(ref["base_shear_x"])) / (model.total_mass_kg * model.gravity_m_s2)),
+           "codes": {}}
+    ok_all = True
+    for k, c in codes.items():
+        e = {name: (nrmse(c["resp"][name], ref[name]) if k != "drakeiso" else 0.0) for name in ref}
+        ok = max(e[n] for n in CHECKED_C) <= TOL
+        ok_all &= ok
+        out["codes"][k] = {"wall_s": c["wall"], "config": c["config"],
+                           **{f"nrmse_{n}_vs_drakeiso": v for n, v in e.items()}, "agrees": bool(ok),
+                           **({"steps": c["steps"], "derivative_evaluations": c["nderiv"], "build_s": c["build"]}
+                              if "steps" in c else {})}
+    if "scipy" in codes and "opensees" in codes:
+        out["opensees_vs_scipy"] = {f"nrmse_{n}": nrmse(codes["opensees"]["resp"][n], codes["scipy"]["resp"][n])
+                                    for n in ref}
+    out["agree"] = bool(ok_all)
+    out["skipped_codes"] = skipped
+    for k, c in out["codes"].items():
+        c["time_ratio_to_drakeiso"] = c["wall_s"] / out["codes"]["drakeiso"]["wall_s"]
+    return out
+
+
 def batch_check(model, T, N, log):
     """Throughput of the batch path vs serial OpenSeesPy; batch == N separate runs."""
     exs = [Excitation.release(U0_BATCH[i % len(U0_BATCH)]) for i in range(N)]
@@ -210,26 +344,51 @@ def markdown(results):
     lines = ["| case | code | configuration | wall time (s) | time / drakeiso | NRMSE acc. (low-pass) | "
              "NRMSE acc. (raw) | NRMSE base disp. | agrees (≤ 1 %) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    if set(results["cases"]) <= {"c"}:
+        lines = []
+    def describe(k, cfg):
+        if k.startswith("drakeiso"):
+            return (f"{cfg['integration_scheme']}, " + (f"accuracy {cfg['accuracy']:g}" if cfg["use_error_control"]
+                                                       else f"fixed h = {cfg['max_step_size']} s"))
+        if k == "scipy":
+            return f"solve_ivp {cfg['method']}, rtol {cfg['rtol']:g}, atol {cfg['atol']:g}"
+        return f"Newmark avg. accel., dt = {cfg['dt_s']} s"
+
     for case, r in results["cases"].items():
         if r.get("skipped"):
             lines.append(f"| {case} | – | skipped: {r['skipped']} | | | | | | |")
             continue
+        if case == "c":
+            continue
         for k, c in r["codes"].items():
-            cfg = c["config"]
-            if k.startswith("drakeiso"):
-                desc = (f"{cfg['integration_scheme']}, " + (f"accuracy {cfg['accuracy']:g}" if cfg["use_error_control"]
-                                                             else f"fixed h = {cfg['max_step_size']} s"))
-            elif k == "scipy":
-                desc = f"solve_ivp {cfg['method']}, rtol {cfg['rtol']:g}, atol {cfg['atol']:g}"
-            else:
-                desc = f"Newmark avg. accel., dt = {cfg['dt_s']} s"
+            desc = describe(k, c["config"])
             wall = f"{c['wall_s']:.2f}" if c["agrees"] else "withheld"
             ratio = f"{c['time_ratio_to_drakeiso']:.2f}" if c["agrees"] else "–"
             lines.append(f"| {case} | {k} | {desc} | {wall} | {ratio} | {c['nrmse_acc_lowpass_vs_drakeiso']:.2e} | "
                          f"{c['nrmse_acc_vs_drakeiso']:.2e} | "
                          f"{c['nrmse_base_disp_vs_drakeiso']:.2e} | {'yes' if c['agrees'] else 'NO'} |")
+    r = results["cases"].get("c")
+    if r and not r.get("skipped"):
+        lines += ["", "| case | code | configuration | wall time (s) | time / drakeiso | NRMSE roof disp. | "
+                  "NRMSE slab disp. | NRMSE isolator disp. | NRMSE base shear (low-pass) | NRMSE base shear (raw) | "
+                  "agrees (≤ 1 %) |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for k, c in r["codes"].items():
+            wall = f"{c['wall_s']:.2f}" if c["agrees"] else f"({c['wall_s']:.2f})"
+            ratio = f"{c['time_ratio_to_drakeiso']:.2f}" if c["agrees"] else f"({c['time_ratio_to_drakeiso']:.2f})"
+            e = lambda n: f"{c[f'nrmse_{n}_vs_drakeiso']:.2e}"  # noqa: E731
+            lines.append(f"| c | {k} | {describe(k, c['config'])} | {wall} | {ratio} | {e('roof_disp_x')} | "
+                         f"{e('slab_disp_x')} | {e('isolator_disp_x')} | {e('base_shear_x_lowpass')} | "
+                         f"{e('base_shear_x')} | {'yes' if c['agrees'] else 'NO'} |")
+        ovs = r.get("opensees_vs_scipy")
+        lines.append(f"\nCase c: {r['source']} (SDM, {r['condensed_dofs']} condensed DOFs, {r['bearings']} FPS), "
+                     f"{r['record']} x, first {r['duration_s']:g} s; peak roof displacement {r['peak_roof_disp_m']:.3f} m, "
+                     f"peak |V|/W {r['peak_base_shear_over_W']:.3f}; ω_max = {r['fastest_fps_mode_rad_s']:.0f} rad/s; "
+                     f"base shear low-pass {r['lowpass_hz']:g} Hz"
+                     + (f"; OpenSeesPy vs scipy NRMSE roof {ovs['nrmse_roof_disp_x']:.2e}, isolator "
+                        f"{ovs['nrmse_isolator_disp_x']:.2e}" if ovs else "")
+                     + ". Times in parentheses: the code disagrees (> 1 %), its time is not a like-for-like ratio.")
     for case, r in results["cases"].items():
-        if not r.get("skipped"):
+        if not r.get("skipped") and case != "c":
             lines.append(f"\nCase {case}: {r['source']} ({'rigid' if r['rigid'] else str(r['condensed_dofs']) + ' condensed DOFs'}, "
                          f"{r['bearings']} bearing element(s)), {r['duration_s']:g} s from u0 = {r['u0_m']} m"
                          + f"; low-pass {r['lowpass_hz']:g} Hz"
@@ -258,12 +417,16 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=30.0, help="simulated time per release, s")
     ap.add_argument("--duration-b", type=float, default=None, help="simulated time of case b, s "
                     "(default: --duration)")
+    ap.add_argument("--duration-c", type=float, default=DURATION_C, help="s of the Newhall record in "
+                    "case c (default %(default)s)")
     ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     ap.add_argument("--cases", default="a,b,c")
     ap.add_argument("--copies", type=int, default=16, help="batch size N of the throughput check")
     ap.add_argument("--batch-duration", type=float, default=None, help="s (default: --duration)")
     ap.add_argument("--batch", action="store_true", help="also run the batch-throughput check")
     ap.add_argument("--out", default=str(REPO / "out" / "bench_simulate.json"))
+    ap.add_argument("--merge", action="store_true", help="keep the other cases of an existing --out JSON "
+                    "(each case keeps the machine record of its own run)")
     a = ap.parse_args(argv)
     T = 3.0 if a.quick else a.duration
     Tb = a.batch_duration or (2.0 if a.quick else T)
@@ -286,14 +449,9 @@ def main(argv=None):
         results["cases"]["b"] = release_case("b: 10 DOF + 25 bearings", load_model(SOLARINO_BEARINGS), Tb_case, log,
                                              LOWPASS_HZ["b"])
     if "c" in cases:
-        if not EXAMPLE2.is_dir():
-            msg = (f"{EXAMPLE2.relative_to(REPO)}/ does not exist yet (the FPS Example 2 model is being built); "
-                   "the peers have no FPS law either")
-        else:
-            msg = ("FPS Example 2 under Newhall: the peers (drakeiso.peers) model no FPS bearing and no ground "
-                   "motion yet, so there is no independent code to agree with")
-        log(f"[c] SKIPPED: {msg}")
-        results["cases"]["c"] = {"skipped": msg}
+        results["cases"]["c"] = fps_case(3.0 if a.quick else a.duration_c, log)
+        if results["cases"]["c"].get("skipped"):
+            log(f"[c] SKIPPED: {results['cases']['c']['skipped']}")
     if a.batch:
         results["batch"] = batch_check(rigid, Tb, N, log)
     results["machine"]["loadavg_end"] = os.getloadavg()
@@ -303,6 +461,19 @@ def main(argv=None):
             log(f"[{k}] FAILED agreement check: times withheld")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
+    for r in results["cases"].values():
+        r.setdefault("machine", results["machine"])
+        r.setdefault("command", results["command"])
+    if a.merge and out.is_file():
+        old = json.loads(out.read_text())
+        for k, r in old.get("cases", {}).items():
+            if k not in results["cases"]:
+                r.setdefault("machine", old.get("machine"))
+                r.setdefault("command", old.get("command"))
+                results["cases"][k] = r
+        results["cases"] = dict(sorted(results["cases"].items()))
+        if old.get("batch") and "batch" not in results:
+            results["batch"] = old["batch"]
     atomic_write_text(out, json.dumps(results, indent=2, default=float))
     md = markdown(results)
     print("\n" + md)
