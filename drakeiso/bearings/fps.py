@@ -101,6 +101,27 @@ def fps_params(spec, weight_per_bearing_N: float, gravity_m_s2: float) -> list:
             1.0 if spec.model == "SDM" else 0.0, 1.0 if spec.placement == "upward" else 0.0, u_ref, cs]
 
 
+def fps_fastest_mode_rad_s(model) -> float:
+    """Highest circular frequency (rad/s) of the base riding on its FPS normal and stick
+    springs: vertical √(Σk_n/M), rocking √(Σk_n·r²/I) about x and y, tangential √(Σk_s/M),
+    with M and I of the base floor (the whole building when rigid).  0 without FPS.  A
+    fixed-step explicit integrator must keep ω·h ≲ 1.5 (RK3) or it goes unstable."""
+    fps = [b for b in model.bearings if b.fps is not None]
+    if not fps:
+        return 0.0
+    W_i = model.total_mass_kg * model.gravity_m_s2 / len(fps)
+    base = model.floors[0]
+    M = model.total_mass_kg if model.rigid else base.mass_kg
+    I = np.asarray(base.inertia_xy_kg_m2, float)
+    if model.rigid:
+        I = I + sum(f.mass_kg * (f.elevation_m - base.elevation_m) ** 2 for f in model.floors[1:])
+    rows = np.array([fps_params(b.fps, W_i, model.gravity_m_s2) for b in fps])
+    kn, ks = rows[:, 4], rows[:, 6]
+    r = np.array([np.asarray(b.position_m, float) - base.com_m for b in fps])
+    w2 = [kn.sum() / M, ks.sum() / M, (kn * r[:, 1] ** 2).sum() / I[0], (kn * r[:, 0] ** 2).sum() / I[1]]
+    return float(np.sqrt(max(w2)))
+
+
 _DOFS = ("x", "y", "z", "rz", "ry", "rx")
 
 
@@ -455,7 +476,24 @@ class FPSBearings(BearingBank):
             out = (ddelta(xx + h * xdot) - ddelta(xx - h * xdot)) / (2 * h)
             return np.concatenate([out, [vd[r["zj"][1]] - vd[r["zb"][1]] for r in rows]])
 
-        # start in contact: z from the weight on the summed normal stiffness (N = 0 has no slope)
+        # on the surfaces first (a release from a displaced position starts on the sphere,
+        # u²/2R above the vertex): Gauss–Newton on δ = 0 for the base's z, rx, ry; the upper
+        # floors of a tie move up with the base
+        def delta(xx):
+            return self._law(xx, z0, P, friction=False)["delta"]
+
+        z_before = [x[qi["z"]] for qi, _ in self._bases]
+        unk, saved = unk_v, unk
+        R = float(np.min(P[:, 0]))
+        for _ in range(iterations):
+            step = block_solve(delta, x, 0, 1e-7 * R)
+            apply(x, step, 0)
+            if np.max(np.abs(step)) < 1e-12 * R:
+                break
+        unk = saved
+        for r in rows:
+            x[r["zj"][0]] += x[self._bases[r["copy"]][0]["z"]] - z_before[r["copy"]]
+        # then in contact: z from the weight on the summed normal stiffness (N = 0 has no slope)
         plant.SetPositions(plant_context, x[:nq])
         grav = plant.CalcGravityGeneralizedForces(plant_context)
         for c, (qi, vi) in enumerate(self._bases):
@@ -464,7 +502,6 @@ class FPSBearings(BearingBank):
             for r in rows:
                 if r["copy"] == c:
                     x[r["zj"][0]] = x[qi["z"]] + grav[r["zj"][1]] / r["k"]
-        R = float(np.min(P[:, 0]))
         for _ in range(iterations):
             step = block_solve(ddot_delta, x, 0, 1e-9 * R)
             apply(x, step, 0)

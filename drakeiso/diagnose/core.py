@@ -38,7 +38,8 @@ import numpy as np
 
 from drakeiso.diagnose.evidence import evidence
 from drakeiso.diagnose.ladder import EXTENSIONS, Context, baseline
-from drakeiso.diagnose.problem import ORIENTATION, Fitter, held_out_residuals
+from drakeiso.bearings.fps import fps_fastest_mode_rad_s
+from drakeiso.diagnose.problem import ORIENTATION, Fitter, apply_paths, held_out_residuals
 from drakeiso.errors import InputError
 from drakeiso.io.atomic import atomic_write_bytes
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
@@ -114,17 +115,25 @@ class Diagnosis:
 
 
 def _rung_step(rung, model_path, step_s):
-    """Fixed step resolving the rung's stiffest mode (ω h ≤ 1.5) at its parameter bounds."""
+    """Fixed step resolving the rung's stiffest mode (ω h ≤ 1.5) at its parameter bounds:
+    the flexible superstructure's highest fixed-base mode, and the FPS normal / stick /
+    rocking modes (drakeiso.bearings.fps.fps_fastest_mode_rad_s, at the smallest R)."""
     spec = rung.spec
-    if spec.superstructure.model != "flexible":
+    has_fps = any(b.fps is not None for b in spec.isolation.bearings)
+    if spec.superstructure.model != "flexible" and not has_fps:
         return step_s
     import copy
     s = copy.deepcopy(spec)
     for p in rung.params:
         if p.path == "superstructure.lambda_k":
             s.superstructure.lambda_k = p.upper
+    for p in rung.params:
+        if p.path.endswith("fps.radius_m"):  # k_n = K_N_FACTOR·W_i/R: stiffest at the smallest R
+            s = apply_paths(s, [p], [p.lower])
     m = model_from_spec(s, Path(model_path))
-    w = 2 * math.pi * float(np.max(modal_analysis(m, fixed_base=True).frequencies_hz))
+    w = fps_fastest_mode_rad_s(m)
+    if spec.superstructure.model == "flexible":
+        w = max(w, 2 * math.pi * float(np.max(modal_analysis(m, fixed_base=True).frequencies_hz)))
     return min(step_s, 1.5 / w)
 
 
@@ -212,13 +221,13 @@ class Diagnoser:
         atomic_write_bytes(path, pickle.dumps(value))
         return value
 
-    def _fit(self, rung, starts=None, search=0):
+    def _fit(self, rung, starts=None, search=0, polish=0):
         f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s))
 
         def run():
-            r = f.fit(starts=starts, max_iter=self.o.max_iter, search_generations=search)
+            r = f.fit(starts=starts, max_iter=self.o.max_iter, search_generations=search, polish=polish)
             return r, f.simulations
-        r, n = self._cached(self._key("fit", rung, starts, search), run)
+        r, n = self._cached(self._key("fit", rung, starts, search + 1000 * polish), run)
         self.simulations += n
         return f, r
 
@@ -322,7 +331,7 @@ class Diagnoser:
                     if p.name in self.nominal:
                         nominal[i] = self.nominal[p.name]
                 f_c, fit_c = self._fit(r_c, starts=ext.starts(r_c, [r_c.values, nominal], ctx),
-                                       search=self.o.search_generations)
+                                       search=self.o.search_generations, polish=ext.polish)
                 # held-out tests only for candidates that are significant in sample (a
                 # held-out gain is not larger than the in-sample one)
                 gain_in = 1.0 - fit_c.nrmse / max(fit.nrmse, 1e-300)

@@ -170,6 +170,10 @@ class Extension:
     """(parameter, relative factors of its start) tried as starting points in one batch:
     the extensions' objectives are not convex in these (phase of a burst, sign of an
     eccentricity, size of a friction force)."""
+    polish: int = 0
+    """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
+    for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
+    idle, i.e. the old optimum."""
 
     def applies(self, rung: Rung, ctx: Context) -> bool:
         return self.effect not in rung.effects and getattr(self, "_applies_" + self.effect)(rung, ctx)
@@ -348,7 +352,7 @@ EXTENSIONS = {
                                              "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
                                              scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4))),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B", (0.6, 1.0, 1.5))),
+                                      scan=("u_B", (0.6, 1.0, 1.5)), polish=6),
     "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics"),
     "sensor_orientation": Extension("sensor_orientation", "sign/direction correction"),
 }

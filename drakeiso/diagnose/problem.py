@@ -332,26 +332,39 @@ class Fitter:
 
     # -- the fit --------------------------------------------------------------------------
     def fit(self, starts=None, free=None, max_iter=8, rtol=1e-4, log=None, jacobian=False,
-            search_generations=0) -> FitResult:
+            search_generations=0, polish=0, polish_iter=2) -> FitResult:
         """Fit the coordinates ``free`` (default all) from the best of the starting value
         vectors ``starts`` (SI; default the rung's values), evaluated in one batch; returns
         the FitResult at the optimum (with the Jacobian there if ``jacobian``).
         ``search_generations`` > 0 first runs that many generations of CMA-ES (``cma``,
         seeded, population 8, σ0 = 0.05 in the unit cube, one batch per generation) from the
-        best start: friction and phase make the objective rough, and LM then polishes."""
+        best start: friction and phase make the objective rough, and LM then polishes.
+        ``polish`` > 1: the ``polish`` best starts (by cost) each get ``polish_iter`` LM iterations before the best is continued — a
+        start's cost before its own coordinates (u0, stiffnesses) adapt says little when a
+        new breakpoint (u_B) or law changes which old values fit."""
         starts = [self.rung.values] if starts is None else list(starts)
         xs = [np.clip([p.to_unit(v) for p, v in zip(self.params, s)], 0.0, 1.0) for s in starts]
         preds, vals = self.predict_units(xs)
-        best0 = None
+        scored = []
         for x, pred, val in zip(xs, preds, vals):
             r = self.res.stack(self.residual_of(pred, val))
-            c = 0.5 * float(r @ r)
-            if best0 is None or c < best0[0]:
-                best0 = (c, x, pred, r)
-        cost, x, pred, r = best0
-        free = list(range(len(x))) if free is None else list(free)
+            scored.append((0.5 * float(r @ r), x, pred, r))
+        free = list(range(len(xs[0]))) if free is None else list(free)
+        if polish > 1 and free and len(scored) > 1:
+            order = sorted(range(len(scored)), key=lambda i: scored[i][0])
+            picked = order[:polish]
+            cands = [self._lm(*scored[i], free, polish_iter, rtol, log)[:4] for i in picked]
+            cost, x, pred, r = min(cands, key=lambda c: c[0])
+        else:
+            cost, x, pred, r = min(scored, key=lambda c: c[0])
         if search_generations and free:
             cost, x, pred, r = self._cma(x, cost, pred, r, free, search_generations, log)
+        cost, x, pred, r, it = self._lm(cost, x, pred, r, free, max_iter, rtol, log)
+        return self._finish(x, pred, free, it, jacobian)
+
+    def _lm(self, cost, x, pred, r, free, max_iter, rtol, log):
+        """Levenberg–Marquardt on the coordinates ``free`` (three damping trials per
+        iteration in one batch); returns (cost, x, pred, r, iterations)."""
         lam = 1e-2
         it = 0
         for it in range(1, (max_iter if free else 0) + 1):
@@ -386,6 +399,9 @@ class Fitter:
                 lam *= 100.0
                 if lam > 1e6:
                     break
+        return cost, x, pred, r, it
+
+    def _finish(self, x, pred, free, it, jacobian):
         for i in [i for i in self.out_idx if i in free]:  # orientation: exact 1-D search, no simulation
             grid = np.clip(x[i] + np.linspace(-0.25, 0.25, 201), 0.0, 1.0)
             costs = []
