@@ -30,6 +30,16 @@ def building_for(effect, draw):
     return ("solarino", "frame3")[draw % 2]
 
 
+def code_version() -> str:
+    """git commit of the code that ran a case (recorded with each result)."""
+    import subprocess
+    try:
+        return subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, timeout=10).stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
 def run_one(effect, source, draw, n_tests, duration):
     from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
     from drakeiso.diagnose.synth import draw_case, write_case
@@ -47,7 +57,7 @@ def run_one(effect, source, draw, n_tests, duration):
                 "correct": principal == effect, "accepted": [f.effect for f in acc],
                 "gain": acc[0].gain if acc else 0.0, "params": acc[0].params if acc else diag.final["params"],
                 "truth": case.truth_params, "baseline_nrmse": diag.baseline["nrmse"],
-                "final_nrmse": diag.final["nrmse"], "wall_time_s": time.time() - t0}
+                "final_nrmse": diag.final["nrmse"], "wall_time_s": time.time() - t0, "code": code_version()}
     except Exception as e:  # noqa: BLE001 - a case that cannot run is recorded, not fatal
         return {"effect": effect, "source": source, "seed": seed, "building": building, "error": f"{type(e).__name__}: {e}",
                 "trace": traceback.format_exc(limit=3), "correct": False, "wall_time_s": time.time() - t0}

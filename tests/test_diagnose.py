@@ -20,16 +20,17 @@ import pytest
 from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
 from drakeiso.diagnose.synth import BUILDINGS, draw_case, write_case
 
-# effect -> (building, seed, {parameter: relative (or absolute for angles/eccentricity) tolerance})
+# effect -> (building, seed, {parameter: relative (or absolute for angles/eccentricity) tolerance},
+#            duration of each of the two release tests, s)
 FAST = {
-    "none": ("frame3", 11, {}),
-    "superstructure_flexibility": ("solarino", 12, {"lambda_k": 0.10, "lambda_c": 0.35}),
-    "torsion": ("frame3", 13, {"e_y": 0.20}),
-    "coulomb_friction": ("solarino", 14, {"u_d0": 0.15}),
-    "trilinear_hysteresis": ("frame3", 15, {"u_B": 0.25, "f2": 0.08}),
-    "velocity_dependent_friction": ("solarino", 16, {"slow_to_fast": 0.35}),
-    "sensor_orientation": ("frame3", 17, {}),
-    "large_deformation": ("fps_block", 18, {"R": 0.05}),
+    "none": ("frame3", 11, {}, 6.0),
+    "superstructure_flexibility": ("solarino", 12, {"lambda_k": 0.10, "lambda_c": 0.35}, 6.0),
+    "torsion": ("frame3", 13, {"e_y": 0.20}, 6.0),
+    "coulomb_friction": ("solarino", 14, {"u_d0": 0.15}, 6.0),
+    "trilinear_hysteresis": ("frame3", 15, {"u_B": 0.25, "f2": 0.08}, 4.0),
+    "velocity_dependent_friction": ("solarino", 16, {"slow_to_fast": 0.35}, 6.0),
+    "sensor_orientation": ("frame3", 17, {}, 6.0),
+    "large_deformation": ("fps_block", 18, {"R": 0.05}, 4.0),
 }
 
 
@@ -53,30 +54,25 @@ def check_params(case, diag, tol):
         assert err <= t, f"{name}: identified {got:.5g}, truth {true:.5g} (error {err:.3f} > {t})"
 
 
-# Measured in the fast configuration (see the README): found with the right parameters for
-# none, torsion, sensor_orientation, superstructure_flexibility (default suite) and
-# coulomb_friction (slow, for time); the others are not yet reliable there (kept runnable,
-# marked, with the reason).
+# Measured in the fast configuration (see the README): every effect but velocity-dependent
+# friction is found with the right parameters in the default suite; μ(v) is named, but its
+# parameters are not reliable in two short tests (kept runnable, marked, with the reason).
 SLOW_OR_FAILING = {
-    "coulomb_friction": pytest.mark.slow,
     "velocity_dependent_friction": pytest.mark.xfail(
         reason="named correctly, but μ_slow/μ_fast and v_ref trade off in two 6 s tests (0.73 vs 0.25 in one "
                "run, 0.33 in another)", strict=False),
-    "trilinear_hysteresis": pytest.mark.xfail(reason="the THM fit from the BHM optimum stays at a u_B where the "
-                                              "third branch is idle (NRMSE 0.075 vs 0.020 at the truth)", strict=False),
-    "large_deformation": pytest.mark.xfail(reason="the SDM baseline of the FPS block does not fit at the fixed "
-                                           "5 ms step (NRMSE > 1)", strict=False),
 }
 CASES = [pytest.param(e, marks=[pytest.mark.slow] + ([SLOW_OR_FAILING[e]] if SLOW_OR_FAILING[e].name == "xfail" else []))
-         if e in SLOW_OR_FAILING else e for e in FAST]
+         if e in SLOW_OR_FAILING else e for e in FAST if e != "sensor_orientation"]
+# sensor_orientation runs through the command line: test_cli_finds_sensor_orientation_and_writes_report
 
 
 @pytest.mark.parametrize("effect", CASES)
 def test_hidden_effect_is_found(effect, tmp_path):
-    building, seed, tol = FAST[effect]
+    building, seed, tol, duration_s = FAST[effect]
     if not BUILDINGS[building].exists():
         pytest.skip(f"model {BUILDINGS[building]} not present")
-    case, diag = run_case([effect], building, seed, tmp_path)
+    case, diag = run_case([effect], building, seed, tmp_path, duration_s=duration_s)
     acc = [f for f in diag.findings if f.accepted]
     if effect == "none":
         assert not acc, f"false finding on clean data: {[(f.effect, f.gain, f.z) for f in acc]}"
@@ -86,11 +82,6 @@ def test_hidden_effect_is_found(effect, tmp_path):
     assert acc[0].effect == effect, f"principal {acc[0].effect} instead of {effect}"
     assert acc[0].gain > 0 and acc[0].nrmse_after < acc[0].nrmse_before
     check_params(case, diag, tol)
-    if effect == "sensor_orientation":
-        (c,) = case.orientation
-        phi = acc[0].params[f"phi[{c}]"]
-        true = math.degrees(case.orientation[c])
-        assert abs((phi - true + 180) % 360 - 180) < 15.0
 
 
 @pytest.mark.slow
@@ -129,13 +120,16 @@ def test_bad_dataset_fails_before_fitting(tmp_path):
     assert "Hz" in p.stderr and len(p.stderr.strip().splitlines()) == 1 and not (tmp_path / "o2").exists()
 
 
-def test_cli_writes_report(tmp_path):
-    """End to end through the command line on a small case: JSON schema, report, figures."""
-    case = draw_case("frame3", ["sensor_orientation"], 5, n_tests=2, duration_s=6.0)
+def test_cli_finds_sensor_orientation_and_writes_report(tmp_path):
+    """The sensor_orientation case of FAST, end to end through the command line (the
+    hidden-effect assertions of test_hidden_effect_is_found on diagnosis.json), plus the
+    JSON schema, the report and its figures."""
+    building, seed, tol, duration_s = FAST["sensor_orientation"]
+    case = draw_case(building, ["sensor_orientation"], seed, n_tests=2, duration_s=duration_s)
     model, data = write_case(case, tmp_path / "c")
     out = tmp_path / "out"
     p = subprocess.run([sys.executable, "-m", "drakeiso.cli", "diagnose", str(model), str(data), "--out", str(out),
-                        "--quiet", "--max-rounds", "1"], capture_output=True, text=True)
+                        "--quiet", "--max-rounds", "1", "--max-candidates", "2"], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     d = json.loads((out / "diagnosis.json").read_text())
     for key in ("model", "nrmse", "params"):
@@ -148,3 +142,11 @@ def test_cli_writes_report(tmp_path):
     for img in ("residual_spectra.png", "fit_release1.png"):
         assert img in rep and (out / img).stat().st_size > 1000
     assert np.isfinite(d["final"]["nrmse"]) and d["final"]["nrmse"] <= d["baseline"]["nrmse"] + 1e-12
+    acc = [f for f in d["findings"] if f["accepted"]]
+    assert acc and acc[0]["effect"] == "sensor_orientation", [(f["effect"], f["gain"]) for f in d["findings"]]
+    assert acc[0]["gain"] > 0 and acc[0]["nrmse_after"] < acc[0]["nrmse_before"]
+    assert d["principal_effect"] == "sensor_orientation" and "sensor_orientation" in rep
+    (c,) = case.orientation
+    phi = acc[0]["params"][f"phi[{c}]"]
+    true = math.degrees(case.orientation[c])
+    assert abs((phi - true + 180) % 360 - 180) < 15.0

@@ -221,13 +221,14 @@ class Diagnoser:
         atomic_write_bytes(path, pickle.dumps(value))
         return value
 
-    def _fit(self, rung, starts=None, search=0, polish=0):
+    def _fit(self, rung, starts=None, search=0, polish=0, groups=1):
         f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s))
 
         def run():
-            r = f.fit(starts=starts, max_iter=self.o.max_iter, search_generations=search, polish=polish)
+            r = f.fit(starts=starts, max_iter=self.o.max_iter, search_generations=search, polish=polish,
+                      groups=groups)
             return r, f.simulations
-        r, n = self._cached(self._key("fit", rung, starts, search + 1000 * polish), run)
+        r, n = self._cached(self._key("fit", rung, starts, (search, polish, groups)), run)
         self.simulations += n
         return f, r
 
@@ -331,7 +332,7 @@ class Diagnoser:
                     if p.name in self.nominal:
                         nominal[i] = self.nominal[p.name]
                 f_c, fit_c = self._fit(r_c, starts=ext.starts(r_c, [r_c.values, nominal], ctx),
-                                       search=self.o.search_generations, polish=ext.polish)
+                                       search=self.o.search_generations, polish=ext.polish, groups=2)
                 # held-out tests only for candidates that are significant in sample (a
                 # held-out gain is not larger than the in-sample one)
                 gain_in = 1.0 - fit_c.nrmse / max(fit.nrmse, 1e-300)

@@ -347,7 +347,7 @@ EXTENSIONS = {
     "torsion": Extension("torsion", "eccentricity of the isolation system (plan rotation)",
                          scan=("e_*", (-0.08, -0.04, 0.04, 0.08))),
     "coulomb_friction": Extension("coulomb_friction", "Coulomb friction in the sliders",
-                                  scan=("u_d0|mu", (0.33, 0.66, 1.0, 1.5))),
+                                  scan=("u_d0|mu", (0.33, 0.66, 1.0, 1.5)), polish=4),
     "velocity_dependent_friction": Extension("velocity_dependent_friction",
                                              "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
                                              scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4))),

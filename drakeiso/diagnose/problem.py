@@ -332,14 +332,15 @@ class Fitter:
 
     # -- the fit --------------------------------------------------------------------------
     def fit(self, starts=None, free=None, max_iter=8, rtol=1e-4, log=None, jacobian=False,
-            search_generations=0, polish=0, polish_iter=2) -> FitResult:
+            search_generations=0, polish=0, polish_iter=2, groups=1) -> FitResult:
         """Fit the coordinates ``free`` (default all) from the best of the starting value
         vectors ``starts`` (SI; default the rung's values), evaluated in one batch; returns
         the FitResult at the optimum (with the Jacobian there if ``jacobian``).
         ``search_generations`` > 0 first runs that many generations of CMA-ES (``cma``,
         seeded, population 8, σ0 = 0.05 in the unit cube, one batch per generation) from the
         best start: friction and phase make the objective rough, and LM then polishes.
-        ``polish`` > 1: the ``polish`` best starts (by cost) each get ``polish_iter`` LM iterations before the best is continued — a
+        ``polish`` > 1: the ``polish`` best starts (by cost; round-robin over ``groups``
+        equal consecutive groups of ``starts``, e.g. one per base vector) each get ``polish_iter`` LM iterations before the best is continued — a
         start's cost before its own coordinates (u0, stiffnesses) adapt says little when a
         new breakpoint (u_B) or law changes which old values fit."""
         starts = [self.rung.values] if starts is None else list(starts)
@@ -351,8 +352,11 @@ class Fitter:
             scored.append((0.5 * float(r @ r), x, pred, r))
         free = list(range(len(xs[0]))) if free is None else list(free)
         if polish > 1 and free and len(scored) > 1:
-            order = sorted(range(len(scored)), key=lambda i: scored[i][0])
-            picked = order[:polish]
+            n_g = max(1, min(groups, len(scored)))
+            size = -(-len(scored) // n_g)
+            ranked = [sorted(range(g * size, min(len(scored), (g + 1) * size)), key=lambda i: scored[i][0])
+                      for g in range(n_g)]
+            picked = [i for rnd in range(size) for grp in ranked if rnd < len(grp) for i in [grp[rnd]]][:polish]
             cands = [self._lm(*scored[i], free, polish_iter, rtol, log)[:4] for i in picked]
             cost, x, pred, r = min(cands, key=lambda c: c[0])
         else:
