@@ -1,6 +1,6 @@
 """Seed 000's narrative, told by the diagnosis on the synthetic Solarino dataset.
 
-    python scripts/solarino_story.py --out out/solarino_story [--duration 20] [--rate 100]
+    python scripts/solarino_story.py [--out docs/solarino_story] [--duration 20] [--rate 100]
         [--noise 0.02] [--tests test3,test5,test6,test7,test8]
 
 1. Makes the synthetic Solarino release tests (scripts/make_solarino_dataset.py: THM + CCFM
@@ -28,14 +28,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("out/solarino_story"))
+    ap.add_argument("--out", type=Path, default=ROOT / "docs" / "solarino_story")
     ap.add_argument("--duration", type=float, default=20.0, help="s per test")
     ap.add_argument("--rate", type=float, default=100.0, help="Hz")
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--tests", default="", help="subset of test names (default all five)")
     a = ap.parse_args(argv)
     out = a.out
-    data = out / "data" / "solarino_release.yaml"
+    # the data stay out of the committed story folder
+    data = ROOT / "out" / "solarino_story_data" / f"{a.duration:g}s_{a.rate:g}Hz" / "solarino_release.yaml"
     if not data.exists():
         subprocess.run([sys.executable, str(ROOT / "scripts" / "make_solarino_dataset.py"), "--out", str(data.parent),
                         "--duration", str(a.duration), "--rate", str(a.rate), "--noise", str(a.noise),

@@ -55,3 +55,21 @@ def solarino_thm_ccfm():
 @pytest.fixture(scope="session")
 def solarino_bhm_lcfm():
     return load_model(SOLARINO_BHM_LCFM)
+
+
+# the longest tests (measured, 30–230 s each: the hidden-effect diagnoses), longest first
+LONG_TESTS = ("[coulomb_friction]", "[large_deformation]", "[superstructure_flexibility]",
+              "test_cli_finds_sensor_orientation", "[trilinear_hysteresis]", "[torsion]", "[none]",
+              "test_ccfm_amplitude_decays")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Longest tests first, so that with ``-n 2`` (and ``--maxschedchunk=1`` in pyproject's
+    addopts: pytest-xdist then hands out one test at a time, in this order) the two workers
+    finish together instead of one running a long tail alone.  Stable otherwise."""
+    def rank(item):
+        for i, key in enumerate(LONG_TESTS):
+            if key in item.nodeid and (key.startswith("test_") or item.nodeid.startswith("tests/test_diagnose.py")):
+                return i
+        return len(LONG_TESTS)
+    items.sort(key=rank)

@@ -26,7 +26,7 @@ FAST = {
     "none": ("frame3", 11, {}, 6.0),
     "superstructure_flexibility": ("solarino", 12, {"lambda_k": 0.10, "lambda_c": 0.35}, 6.0),
     "torsion": ("frame3", 13, {"e_y": 0.20}, 6.0),
-    "coulomb_friction": ("solarino", 14, {"u_d0": 0.15}, 6.0),
+    "coulomb_friction": ("solarino", 14, {"u_d0": 0.15}, 4.0),
     "trilinear_hysteresis": ("frame3", 15, {"u_B": 0.25, "f2": 0.08}, 4.0),
     "velocity_dependent_friction": ("solarino", 16, {"slow_to_fast": 0.35}, 6.0),
     "sensor_orientation": ("frame3", 17, {}, 6.0),
