@@ -68,8 +68,13 @@ def summarize(out: Path, effects, sources):
     for src in sources:
         for eff in effects:
             res = [json.loads(p.read_text()) for p in sorted((out / src / eff).glob("*.json"))]
+            # a source that cannot model the effect (OpenSeesPy has no large-deformation FPS
+            # element: its singleFPBearing is the SDM) is reported as unsupported, not failed
+            unsupported = [r for r in res if "NotImplementedError" in r.get("error", "")]
+            res = [r for r in res if r not in unsupported]
             done = [r for r in res if "error" not in r]
-            rows[f"{src}/{eff}"] = {"source": src, "effect": eff, "cases": len(res), "errors": len(res) - len(done),
+            rows[f"{src}/{eff}"] = {"source": src, "effect": eff, "cases": len(res), "unsupported": len(unsupported),
+                                    "errors": len(res) - len(done),
                                     "correct": sum(r["correct"] for r in done),
                                     "rate": (sum(r["correct"] for r in done) / len(done)) if done else None}
     total = {}
