@@ -292,6 +292,9 @@ class Diagnoser:
         fs = self.ds.tests[0].sample_rate_hz
         rung = baseline(self.file_spec, ctx)
         self.nominal = rung.named()  # documented values (and nominal u0) of the baseline
+        ss = self.file_spec.superstructure
+        if ss.stiffness_file:  # the documented condensed superstructure: the flexible rung's nominal start
+            self.nominal.update(lambda_k=ss.lambda_k, lambda_c=ss.lambda_c if ss.lambda_c > 0 else 0.01)
         self.log(f"baseline: {rung.description}; fitting {len(rung.params)} coordinates")
         fitter, fit = self._fit(rung)
         ho = self._held_out(fitter, fit)

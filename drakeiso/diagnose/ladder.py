@@ -212,7 +212,7 @@ class Extension:
         spec = copy.deepcopy(rung.spec)
         ss = spec.superstructure
         ss.model = "flexible"
-        lk = ss.lambda_k
+        lk = lk_doc = ss.lambda_k
         lc = ss.lambda_c if ss.lambda_c > 0 else 0.01
         if hint:  # λk from the measured burst: superstructure frequencies scale with √λk
             from drakeiso.diagnose.problem import apply_paths
@@ -220,7 +220,10 @@ class Extension:
             m = model_from_spec(apply_paths(spec, rung.params, rung.values), ctx.model_path)
             f_model = float(modal_analysis(m).frequencies_hz[m.n_dof_per_floor])
             lk = float(np.clip(lk * (hint / f_model) ** 2, 0.06, 2.9))
-            lo, hi = 0.6 * lk, 1.6 * lk  # the burst pins the frequencies: search near them
+            # the burst pins the frequencies: search near them, and near the documented λk
+            # (the nominal start, Diagnoser.fit) — a burst read off a residual that other
+            # missing physics (stick–slip) also excites can be far off
+            lo, hi = 0.6 * min(lk, lk_doc), 1.6 * max(lk, lk_doc)
         else:
             lo, hi = 0.05, 3.0
         return rung.with_params([P("lambda_k", "superstructure.lambda_k", lo, hi, lk, log=True),
