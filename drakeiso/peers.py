@@ -302,6 +302,24 @@ def scipy_release(model, u0_m, duration_s, dt_out_s=0.005, rtol=1e-8, atol=1e-10
 # ----------------------------------------------------------------------------------------
 # OpenSeesPy peer
 # ----------------------------------------------------------------------------------------
+class _SequentialTags:
+    """Create OpenSees uniaxial materials / elements with the next free tag (1, 2, ...);
+    ``mat``/``ele`` return the tag, ``n_ele`` counts the elements.  One per model build."""
+
+    def __init__(self, ops):
+        self.ops, self.n_mat, self.n_ele = ops, 0, 0
+
+    def mat(self, *args):
+        self.n_mat += 1
+        self.ops.uniaxialMaterial(args[0], self.n_mat, *args[1:])
+        return self.n_mat
+
+    def ele(self, *args):
+        self.n_ele += 1
+        self.ops.element(args[0], self.n_ele, *args[1:])
+        return self.n_ele
+
+
 def opensees_available() -> bool:
     try:
         import openseespy.opensees  # noqa: F401
@@ -401,17 +419,10 @@ def opensees_release(model, u0_m, duration_s, dt_out_s=0.005, dt_s=0.001, push_s
     GROUND = 100000
     ops.node(GROUND, 0.0, 0.0, 0.0)
     ops.fix(GROUND, *[1] * 6)
-    tag = {"mat": 0, "ele": 0, "node": 200000, "frn": 0}
+    tag = {"node": 200000, "frn": 0}
 
-    def newmat(*args):
-        tag["mat"] += 1
-        ops.uniaxialMaterial(args[0], tag["mat"], *args[1:])
-        return tag["mat"]
-
-    def newele(*args):
-        tag["ele"] += 1
-        ops.element(args[0], tag["ele"], *args[1:])
-        return tag["ele"]
+    tags = _SequentialTags(ops)
+    newmat, newele = tags.mat, tags.ele
 
     def newnode(x, y):
         tag["node"] += 1
@@ -466,7 +477,7 @@ def opensees_release(model, u0_m, duration_s, dt_out_s=0.005, dt_s=0.001, push_s
         if bspec.viscous_N_s_per_m:
             mt = newmat("Elastic", 0.0, bspec.viscous_N_s_per_m)
             newele("zeroLength", bot, top, "-mat", mt, mt, "-dir", 1, 2)
-    n_bearing_eles = tag["ele"]
+    n_bearing_eles = tags.n_ele
 
     # condensed superstructure: exact spring decomposition of λk·K (+ a·K damping)
     k_ss = 0.0
@@ -526,7 +537,7 @@ def opensees_release(model, u0_m, duration_s, dt_out_s=0.005, dt_s=0.001, push_s
                 mt = newmat("Elastic", lk * k, a_damp * k)
                 newele("zeroLength", GROUND if j is None else coords[blk][j], coords[blk][i], "-mat", mt,
                        "-dir", blk)
-    n_eles = tag["ele"]
+    n_eles = tags.n_ele
     tol_eff = max(tol, 1e-15 * abs(u0_m) * (k_sum + k_ss))
 
     def analysis(kind):
@@ -1016,17 +1027,9 @@ def opensees_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s
     ops.fix(BASE, *[0 if free_base[k] else 1 for k in range(1, 7)])
     ops.node(GROUND, 0.0, 0.0, 0.0)
     ops.fix(GROUND, *[1] * 6)
-    tag = {"mat": 0, "ele": 0}
 
-    def newmat(*args):
-        tag["mat"] += 1
-        ops.uniaxialMaterial(args[0], tag["mat"], *args[1:])
-        return tag["mat"]
-
-    def newele(*args):
-        tag["ele"] += 1
-        ops.element(args[0], tag["ele"], *args[1:])
-        return tag["ele"]
+    tags = _SequentialTags(ops)
+    newmat, newele = tags.mat, tags.ele
 
     zero = newmat("Elastic", 0.0)
     bearing_eles, tops = [], []
@@ -1131,7 +1134,7 @@ def opensees_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s
     return FPSPeerResult(np.arange(n_out) * dt_out_s, fl, bd, Nh, V, wall,
                          {"integrator": "Newmark average acceleration (gamma=1/2, beta=1/4)", "dt_s": dt_s,
                           "test": f"NormDispIncr {tol:g}, Newton", "element": "singleFPBearing (SDM-type)",
-                          "elements": tag["ele"]})
+                          "elements": tags.n_ele})
 
 
 def drakeiso_fps_responses(runner, result, wall_time_s=float("nan")) -> FPSPeerResult:

@@ -67,8 +67,11 @@ def main(argv=None):
              f"{100 * a.noise:.0f} % noise): truth THM + CCFM isolation (Table 1) under the flexible "
              "superstructure of Table 3 with λk = 0.3387, λc = 0.0242 (Table 4).", "",
              f"1. **Rigid model** (the stage-1 model): NRMSE {diag.baseline['nrmse']:.3f}.",
-             "2. **Findings**: " + ("; ".join(f"`{f.effect}` (held-out gain {100 * f.gain:.0f} %)"
-                                             for f in diag.findings if f.accepted) or "none") + ".",
+             "2. **Findings**, in the order forward selection accepted them (each gain against the model "
+             "of its round, on held-out tests): "
+             + ("; ".join(f"round {f.round}: `{f.effect}` (held-out gain {100 * f.gain:.0f} %)"
+                          for f in sorted((f for f in diag.findings if f.accepted), key=lambda f: f.round))
+                or "none") + ".",
              f"3. **Final model**: {diag.final['model']}, NRMSE {diag.final['nrmse']:.3f}"
              + (f"; λk = {lk:.4f} (truth 0.3387), λc = {lc:.4f} (truth 0.0242)" if lk else "") + ".",
              "", "Full report: [diagnosis/report.md](diagnosis/report.md).", ""]

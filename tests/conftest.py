@@ -1,6 +1,7 @@
 """Shared fixtures and helpers of the drakeiso test suite."""
 from __future__ import annotations
 
+import os
 import textwrap
 from pathlib import Path
 
@@ -57,19 +58,44 @@ def solarino_bhm_lcfm():
     return load_model(SOLARINO_BHM_LCFM)
 
 
-# the longest tests (measured, 30–230 s each: the hidden-effect diagnoses), longest first
-LONG_TESTS = ("[coulomb_friction]", "[large_deformation]", "[superstructure_flexibility]",
-              "test_cli_finds_sensor_orientation", "[trilinear_hysteresis]", "[torsion]", "[none]",
-              "test_ccfm_amplitude_decays")
+# the longest tests, s (measured alone on this machine: the hidden-effect diagnoses)
+LONG_TESTS = {"[large_deformation]": 165, "[coulomb_friction]": 131, "[superstructure_flexibility]": 125,
+              "test_cli_finds_sensor_orientation": 107, "[trilinear_hysteresis]": 95, "[torsion]": 84, "[none]": 28}
+
+
+def _cost_s(item) -> float:
+    if item.nodeid.startswith("tests/test_diagnose.py::"):
+        for key, cost in LONG_TESTS.items():
+            if key in item.nodeid:
+                return cost
+    return 0.0
 
 
 def pytest_collection_modifyitems(config, items):
-    """Longest tests first, so that with ``-n 2`` (and ``--maxschedchunk=1`` in pyproject's
-    addopts: pytest-xdist then hands out one test at a time, in this order) the two workers
-    finish together instead of one running a long tail alone.  Stable otherwise."""
-    def rank(item):
-        for i, key in enumerate(LONG_TESTS):
-            if key in item.nodeid and (key.startswith("test_") or item.nodeid.startswith("tests/test_diagnose.py")):
-                return i
-        return len(LONG_TESTS)
-    items.sort(key=rank)
+    """Balance ``-n N`` (pytest-xdist's load scheduling): it first hands each worker one
+    consecutive chunk of max(2, len(items) // N // 4) tests, then the rest as workers free
+    up.  Without help, every long diagnosis test sits in the first worker's chunk (measured:
+    886 s wall for 1 235 s CPU on 2 workers).  Here the long tests are dealt to the N
+    initial chunks longest first, each to the least loaded chunk, the chunks are topped up
+    with the other tests in their collected order (module fixtures stay on one worker) and
+    the rest follows unchanged.  No reordering without xdist workers."""
+    try:
+        n = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "0"))
+    except ValueError:
+        n = 0
+    long_ = sorted((it for it in items if _cost_s(it) > 0), key=_cost_s, reverse=True)
+    chunk = max(2, len(items) // max(n, 1) // 4)
+    if n < 2 or not long_ or len(long_) > n * chunk:
+        return
+    rest = [it for it in items if _cost_s(it) == 0]
+    bins, load = [[] for _ in range(n)], [0.0] * n
+    for it in long_:
+        j = min((j for j in range(n) if len(bins[j]) < chunk), key=lambda j: (load[j], j))
+        bins[j].append(it)
+        load[j] += _cost_s(it)
+    ordered = []
+    for b in bins:
+        fill = chunk - len(b)
+        ordered += b + rest[:fill]
+        rest = rest[fill:]
+    items[:] = ordered + rest
