@@ -320,6 +320,17 @@ class _SequentialTags:
         return self.n_ele
 
 
+def _analyze_sampled(ops, sample, n_out, every, dt_s):
+    """Record ``sample(i)`` at output i = 0 … n_out−1, ``every`` transient steps of dt_s (s)
+    apart; a failed step raises RuntimeError with the time; the model is wiped at the end."""
+    sample(0)
+    for i in range(1, n_out):
+        if ops.analyze(every, dt_s) != 0:
+            raise RuntimeError(f"OpenSees transient failed at t = {ops.getTime():.4f} s")
+        sample(i)
+    ops.wipe()
+
+
 def opensees_available() -> bool:
     try:
         import openseespy.opensees  # noqa: F401
@@ -616,13 +627,8 @@ def opensees_release(model, u0_m, duration_s, dt_out_s=0.005, dt_s=0.001, push_s
         bx[k] = u[0], u[1]
         th[k] = u[5]
 
-    sample(0)
-    for k in range(1, n_out):
-        if ops.analyze(every, dt_s) != 0:
-            raise RuntimeError(f"OpenSees transient failed at t = {ops.getTime():.4f} s")
-        sample(k)
+    _analyze_sampled(ops, sample, n_out, every, dt_s)
     wall = time.perf_counter() - t0
-    ops.wipe()
     return PeerResult(np.arange(n_out) * dt_out_s, model.sensor_names(), acc, bx, th, wall,
                       {"integrator": "Newmark average acceleration (gamma=1/2, beta=1/4)", "dt_s": dt_s,
                        "push_steps": push_steps, "test": f"NormDispIncr {tol_eff:g}, Newton",
@@ -1124,13 +1130,8 @@ def opensees_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s
             fr = ops.eleForce(e)
             V[i] -= fr[6], fr[7]
 
-    sample(0)
-    for i in range(1, n_out):
-        if ops.analyze(every, dt_s) != 0:
-            raise RuntimeError(f"OpenSees transient failed at t = {ops.getTime():.4f} s")
-        sample(i)
+    _analyze_sampled(ops, sample, n_out, every, dt_s)
     wall = time.perf_counter() - t0
-    ops.wipe()
     return FPSPeerResult(np.arange(n_out) * dt_out_s, fl, bd, Nh, V, wall,
                          {"integrator": "Newmark average acceleration (gamma=1/2, beta=1/4)", "dt_s": dt_s,
                           "test": f"NormDispIncr {tol:g}, Newton", "element": "singleFPBearing (SDM-type)",

@@ -238,15 +238,22 @@ def test_shear_building_K_is_free_free():
     assert np.linalg.matrix_rank(K) == 3
 
 
+def opensees_vs_scipy(model, T, label):
+    """NRMSE of OpenSees' sensor accelerations against the scipy peer's over T s of the U0
+    release (printed with ``label``), and the scipy result."""
+    s = scipy_release(model, U0, T, DT)
+    o = opensees_release(model, U0, T, DT)
+    e = nrmse(o.sensor_accelerations_m_s2, s.sensor_accelerations_m_s2)
+    print(f"{label} opensees vs scipy", e)
+    return e, s
+
+
 @needs_opensees
 def test_shear_building_opensees_vs_scipy(shear_building):
     """Flexible [x, y, rz] building with eccentric storeys: OpenSees' spring decomposition of
     the condensed K (auxiliary rigid-link nodes for θ) against the scipy ODE with K itself."""
     T = 0.6
-    s = scipy_release(shear_building, U0, T, DT)
-    o = opensees_release(shear_building, U0, T, DT)
-    e = nrmse(o.sensor_accelerations_m_s2, s.sensor_accelerations_m_s2)
-    print("shear building opensees vs scipy", e)
+    e, s = opensees_vs_scipy(shear_building, T, "shear building")
     assert e <= TOL
     # the eccentric storeys twist the building: y channels are not zero
     assert np.abs(s.sensor_accelerations_m_s2[:, [1, 3]]).max() > 1e-3 * np.abs(s.sensor_accelerations_m_s2).max()
@@ -257,10 +264,7 @@ def test_solarino_flexible_opensees_vs_scipy():
     """Solarino 10 condensed DOFs (Table 3, coupled x–θ), lumped device in quarters."""
     m = solarino_variant(rigid=False, centred=False)
     T = 0.3
-    s = scipy_release(m, U0, T, DT)
-    o = opensees_release(m, U0, T, DT)
-    e = nrmse(o.sensor_accelerations_m_s2, s.sensor_accelerations_m_s2)
-    print("solarino flexible opensees vs scipy", e)
+    e, s = opensees_vs_scipy(m, T, "solarino flexible")
     assert e <= TOL
 
 
@@ -271,10 +275,7 @@ def test_solarino_bearings_opensees_vs_scipy():
     plan positions under the 10-DOF superstructure."""
     m = load_model(SOLARINO_DIR / "solarino_bearings.yaml")
     T = 0.6
-    s = scipy_release(m, U0, T, DT)
-    o = opensees_release(m, U0, T, DT)
-    e = nrmse(o.sensor_accelerations_m_s2, s.sensor_accelerations_m_s2)
-    print("solarino bearings opensees vs scipy", e)
+    e, s = opensees_vs_scipy(m, T, "solarino bearings")
     assert e <= TOL
 
 
