@@ -99,3 +99,44 @@ def modal_analysis(model: BuildingModel, fixed_base: bool = False,
     with np.errstate(divide="ignore", invalid="ignore"):
         zeta = np.where(w > 0, c_modal / (2 * w), 0.0)
     return Modes(w / (2 * np.pi), zeta, phi, labels)
+
+
+
+def state_eigenvalues(model: BuildingModel, lambda_k: float | None = None,
+                      lambda_c: float | None = None) -> np.ndarray:
+    """Eigenvalues (1/s) of the isolated condensed model's first-order system
+    ẋ = [[0, I], [−M⁻¹K_t, −M⁻¹C]]·x (K_t = λk·K + initial isolation stiffness, C = a·K).
+    With stiffness-proportional damping the top modes are overdamped (Table 4: ζ up to
+    1.2): their fast real eigenvalue −ω·(ζ + √(ζ² − 1)) exceeds the undamped ω (Solarino
+    at λk = 0.34: 602 rad/s against 304)."""
+    lk = model.lambda_k if lambda_k is None else lambda_k
+    a = model.damping_coefficient(lk, lambda_c)
+    M = model.mass_matrix()
+    Kt = lk * model.K
+    nd = model.n_dof_per_floor
+    Kt[:nd, :nd] += _isolation_stiffness(model)
+    n = len(M)
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ Kt, -a * (Minv @ model.K)]])
+    return np.linalg.eigvals(A)
+
+
+def rk3_stable_step_s(eigenvalues) -> float:
+    """Largest fixed step h (s) with |R(λh)| ≤ 1 for every eigenvalue λ, R(z) = 1 + z +
+    z²/2 + z³/6 the stability function of 3-stage, third-order explicit Runge–Kutta (Drake's
+    runge_kutta3): 2.51/|λ| on the negative real axis, √3/|λ| on the imaginary one."""
+    lam = np.asarray(eigenvalues, complex)
+    lam = lam[np.abs(lam) > 1e-8 * np.max(np.abs(lam), initial=0.0)]  # rigid-body modes: round-off
+    if lam.size == 0:
+        return np.inf
+    # a (round-off) growing mode is no step's fault: only its oscillation counts
+    lam = np.minimum(lam.real, 0.0) + 1j * lam.imag
+
+    def stable(h):
+        z = lam * h
+        return bool(np.all(np.abs(1 + z + z * z / 2 + z ** 3 / 6) <= 1 + 1e-12))
+    lo, hi = 0.0, 3.0 / float(np.max(np.abs(lam)))
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo

@@ -146,6 +146,45 @@ def test_least_squares_polish_finishes_a_short_search(tmp_path, small_data):
     assert pol.objective < 1e-3 * raw.objective and pol.evaluations > raw.evaluations
 
 
+def test_window_schedule_refines_and_resumes(tmp_path):
+    """window_schedule_s: CMA-ES on the first 1.5 s, Levenberg–Marquardt on 1.5 s and on the
+    whole 4 s record; reaches the truth from 20 % off, and a run interrupted in the search,
+    or after its first refined window (polish.pkl), resumes to the uninterrupted result."""
+    import pickle
+
+    data = _dataset(tmp_path, [("t5", 0.113)], duration=4.0)
+    start = [P_F0[:-1] + ", initial: 0.65}", P_U0_START]
+    spec = _spec(tmp_path, start, popsize=4, max_evaluations=16, step_s=0.005, polish_iterations=6,
+                 window_schedule_s="[1.5]")
+    full = identify(SOLARINO, data, spec, tmp_path / "full", workers=1, errors=False, plots=False)
+    assert full.parameters["f0"] == pytest.approx(TRUTH["f0"], rel=0.005)
+    assert full.parameters["u0[t5]"] == pytest.approx(0.113, rel=0.005)
+    done = pickle.loads((tmp_path / "full" / "polish.pkl").read_bytes())
+    assert len(done) == 2 and done[-1][1] == full.evaluations  # one entry per refined window
+    part = tmp_path / "part"
+    assert identify(SOLARINO, data, spec, part, workers=1, errors=False, plots=False,
+                    stop_after_generations=2) is None
+    assert not (part / "polish.pkl").exists()
+    resumed = identify(SOLARINO, data, spec, part, resume=True, workers=1, errors=False, plots=False)
+    assert resumed.parameters == full.parameters and resumed.objective == full.objective
+    (part / "polish.pkl").write_bytes(pickle.dumps(done[:1]))  # killed after the first window
+    (part / "result.json").unlink()
+    again = identify(SOLARINO, data, spec, part, resume=True, workers=1, errors=False, plots=False)
+    assert again.parameters == full.parameters and again.evaluations == full.evaluations
+
+
+@pytest.mark.parametrize("options,problem", [
+    (dict(window_schedule_s="[2.0, 1.0]", polish_iterations=3), "increasing"),
+    (dict(window_schedule_s="[2.0]", fit_window_s=2.0, polish_iterations=3), "shorter"),
+    (dict(window_schedule_s="[1.0]"), "polish_iterations"),
+])
+def test_bad_window_schedule_fails_before_simulation(tmp_path, small_data, options, problem):
+    spec = _spec(tmp_path, [P_F0], **options)
+    with pytest.raises(InputError) as e:
+        load_problem_inputs(SOLARINO, small_data, spec)
+    assert "options.window_schedule_s" in str(e.value) and problem in str(e.value)
+
+
 def _checkpoint_generations(path: Path) -> int:
     import pickle
 

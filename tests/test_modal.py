@@ -120,3 +120,35 @@ def test_rigid_rotation_of_the_plan_is_stress_free(path):
         f"rigid rotation is not stress-free (max|K·u|/max|K| = {residual:.2e}); Table 3 implies "
         f"floor centre-of-mass y offsets {np.round(implied_dy, 4).tolist()} m from the base, "
         f"the model file has {np.round(y - y[0], 4).tolist()} m")
+
+
+def test_rk3_stability_limit_of_the_damped_superstructure():
+    """rk3_stable_step_s: the exact RK3 limits on the real (2.5127/|λ|) and imaginary
+    (√3/|λ|) axes; and on the flexible Solarino model (λk = 0.34054, λc = 0.0242, whose
+    overdamped top modes set the limit, 4.10 ms — the undamped top mode alone would allow
+    1.5/304 rad/s = 4.9 ms) a fixed-step RK3 release stays bounded at 0.98× the predicted
+    limit and diverges at 1.02×."""
+    from pydrake.systems.analysis import SimulatorConfig
+
+    from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
+    from drakeiso.simulate import Excitation, simulate
+
+    assert rk3_stable_step_s([-2.0]) == pytest.approx(2.5127453266 / 2.0, rel=1e-9)
+    assert rk3_stable_step_s([3j, -3j]) == pytest.approx(np.sqrt(3.0) / 3.0, rel=1e-9)
+    from drakeiso.io.model_file import _load_spec, model_from_spec
+
+    spec = _load_spec(SOLARINO_THM_CCFM)
+    spec.isolation.lumped.friction = None  # the sliders' stick spring is not a linear mode
+    spec.superstructure.lambda_k, spec.superstructure.lambda_c = 0.34054, 0.0242
+    m = model_from_spec(spec, SOLARINO_THM_CCFM)
+    h = rk3_stable_step_s(state_eigenvalues(m))
+    w_top = 2 * np.pi * modal_analysis(m).frequencies_hz.max()
+    assert h < 0.9 * 1.5 / w_top
+    peaks = []
+    for f in (0.98, 1.02):
+        cfg = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=f * h, use_error_control=False,
+                              publish_every_time_step=False)
+        with np.errstate(all="ignore"):
+            r = simulate(m, Excitation.release(0.1), 4.0, 0.01, config=cfg)
+        peaks.append(float(np.nanmax(np.abs(r.sensor_accelerations_m_s2[-50:]))))
+    assert peaks[0] < 1.0 and not peaks[1] < 1e3, peaks

@@ -44,7 +44,7 @@ from drakeiso.errors import InputError
 from drakeiso.io.atomic import atomic_write_bytes
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
 from drakeiso.io.model_file import _load_spec, model_from_spec
-from drakeiso.modal import modal_analysis
+from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
 
 
 @dc.dataclass
@@ -114,10 +114,15 @@ class Diagnosis:
                 "wall_time_s": self.wall_time_s, "simulations": self.simulations}
 
 
-def _rung_step(rung, model_path, step_s):
-    """Fixed step resolving the rung's stiffest mode (ω h ≤ 1.5) at its parameter bounds:
-    the flexible superstructure's highest fixed-base mode, and the FPS normal / stick /
-    rocking modes (drakeiso.bearings.fps.fps_fastest_mode_rad_s, at the smallest R)."""
+def _rung_step(rung, model_path, step_s, starts=None):
+    """Fixed step keeping the explicit RK3 stable for the rung's stiffest dynamics: for a
+    flexible superstructure STEP_MARGIN × the exact RK3 limit of its damped eigenvalues
+    (drakeiso.modal.rk3_stable_step_s; the overdamped top modes' real eigenvalues reach
+    ~2× the undamped top frequency), at the most demanding starting vector; for FPS
+    bearings ω·h ≤ 1.5 with the normal / stick / rocking modes
+    (drakeiso.bearings.fps.fps_fastest_mode_rad_s) at the smallest R of the bounds.
+    Candidates the fit later moves beyond the limit are rejected unsimulated
+    (Fitter.predict_units)."""
     spec = rung.spec
     has_fps = any(b.fps is not None for b in spec.isolation.bearings)
     if spec.superstructure.model != "flexible" and not has_fps:
@@ -125,16 +130,21 @@ def _rung_step(rung, model_path, step_s):
     import copy
     s = copy.deepcopy(spec)
     for p in rung.params:
-        if p.path == "superstructure.lambda_k":
-            s.superstructure.lambda_k = p.upper
-    for p in rung.params:
         if p.path.endswith("fps.radius_m"):  # k_n = K_N_FACTOR·W_i/R: stiffest at the smallest R
             s = apply_paths(s, [p], [p.lower])
-    m = model_from_spec(s, Path(model_path))
-    w = fps_fastest_mode_rad_s(m)
+    h = step_s
+    if has_fps:
+        h = min(h, 1.5 / fps_fastest_mode_rad_s(model_from_spec(s, Path(model_path))))
     if spec.superstructure.model == "flexible":
-        w = max(w, 2 * math.pi * float(np.max(modal_analysis(m, fixed_base=True).frequencies_hz)))
-    return min(step_s, 1.5 / w)
+        for v in (starts if starts is not None else [rung.values]):
+            m = model_from_spec(apply_paths(spec, rung.params, v), Path(model_path))
+            h = min(h, STEP_MARGIN * rk3_stable_step_s(state_eigenvalues(m)))
+    return h
+
+
+STEP_MARGIN = 0.8
+"""Fraction of RK3's stability limit used as the fixed step of a flexible rung: room for
+the fit to stiffen λk and λc by ~20–50 % before candidates are rejected as unstable."""
 
 
 def _block_z(before: dict, after: dict, fs: float, block_s: float) -> float:
@@ -222,7 +232,7 @@ class Diagnoser:
         return value
 
     def _fit(self, rung, starts=None, search=0, polish=0, groups=1):
-        f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s))
+        f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s, starts))
 
         def run():
             r = f.fit(starts=starts, max_iter=self.o.max_iter, search_generations=search, polish=polish,

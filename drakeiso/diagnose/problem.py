@@ -30,6 +30,7 @@ from drakeiso.errors import InputError
 from drakeiso.identify.params import TEST_U0_PATH, IdentifyOptions, get_path, set_path
 from drakeiso.identify.stage1 import DiagramProblem
 from drakeiso.io.model_file import SensorSpec, model_from_spec
+from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
 
 ORIENTATION = "orientation."
 """Path prefix of a channel-orientation parameter: ``orientation.<channel>`` (angle, rad), or
@@ -235,10 +236,14 @@ class Fitter:
         ok = []
         for i, v in enumerate(vals):
             try:
-                self.problem.model_for(v)
-                ok.append(i)
+                m = self.problem.model_for(v)
             except InputError:
-                pass
+                continue
+            # a candidate the fixed step cannot integrate stably would return garbage
+            # (and freeze its Jacobian column): rejected unsimulated
+            if not m.rigid and len(m.floors) > 1 and rk3_stable_step_s(state_eigenvalues(m)) < self.problem.opts.step_s:
+                continue
+            ok.append(i)
         out = [None] * len(xs)
         if ok:
             try:

@@ -16,13 +16,18 @@ parallel worker processes.
 
 Polish (optional, ``polish_iterations``): Levenberg–Marquardt on the same residuals from
 the best CMA-ES point (:func:`least_squares_polish`); deterministic, so resuming still ends
-at the uninterrupted result.
+at the uninterrupted result.  Coarse-to-fine windows (optional, ``window_schedule_s``):
+CMA-ES searches the first few seconds of each record only, and Levenberg–Marquardt
+refines on each longer window in turn (IdentifyOptions.window_schedule_s).
 
-Standard errors: Gauss–Newton at the optimum, cov = s²·(JᵀJ)⁻¹ with J the Jacobian of the
-residuals normalised per channel by their RMS (forward differences, all steps simulated
-in one batch), inflated by N/N_eff = f_s/(2·f_lp) when a low-pass makes neighbouring
-residuals correlated.  Channels of weight 0 are left out; other weights do not enter (each
-channel is already whitened by its own residual RMS).
+Standard errors: Gauss–Newton sandwich at the optimum, cov = A⁻¹·S·A⁻¹ with A = JᵀJ, J the
+Jacobian of the residuals e weighted as the objective weights them (forward differences,
+all steps simulated in one batch), and S the long-run covariance of the scores e_t·J_t
+(Newey–West, Bartlett weights, lag :func:`hac_lag`) summed over channels and tests: the
+residuals are correlated in time — by the low-pass, and by any systematic misfit (model
+or integration error) — and S counts that instead of assuming independent samples.  For
+white noise low-passed at f_lp it reduces to s²·(JᵀJ)⁻¹·f_s/(2·f_lp).  Channels of weight
+0 are left out.
 """
 from __future__ import annotations
 
@@ -93,8 +98,9 @@ class Objective:
         return np.concatenate([(self.residuals(k, p) / scale[k])[:, self.w[k] > 0].ravel()
                                for k, p in predictions.items()])
 
-    def effective_fraction(self) -> float:
-        return min(1.0, 2 * self.fc / self.fs) if self.fc > 0 else 1.0
+    def series_lengths(self, predictions: dict) -> list:
+        """(samples, channels of weight > 0) per test, in the order ``whitened`` stacks them."""
+        return [(len(self.meas[k]), int(np.sum(self.w[k] > 0))) for k in predictions]
 
 
 # ---------------------------------------------------------------------------------------
@@ -227,10 +233,9 @@ def cma_search(evaluate, x0, params, opts, out_dir: Path, resume: bool, stop_aft
 def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objective) -> np.ndarray:
     """Approximate standard errors of ``values`` (same units), see module docstring."""
     base = problem.predict(values)
-    scale = {}
-    for k, p in base.items():
-        r = objective.residuals(k, p)
-        scale[k] = np.maximum(np.sqrt(np.mean(r ** 2, axis=0)), 1e-12 * np.sqrt(objective.var[k]))
+    # the objective's own weighting (√(var_c / w_c) per channel): the sandwich is then the
+    # covariance of the estimator that was actually computed
+    scale = {k: np.sqrt(objective.var[k] / np.where(objective.w[k] > 0, objective.w[k], 1.0)) for k in base}
     e0 = objective.whitened(base, scale)
     J = np.zeros((len(e0), len(values)))
     steps = []
@@ -244,10 +249,40 @@ def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objectiv
     for j, (v, pr) in enumerate(zip(steps, preds)):
         J[:, j] = (objective.whitened(pr, scale) - e0) / (v[j] - values[j])
     try:
-        cov = np.linalg.pinv(J.T @ J) / objective.effective_fraction()
+        Ainv = np.linalg.pinv(J.T @ J)
     except np.linalg.LinAlgError:
         return np.full(len(values), np.nan)
+    S = _long_run_covariance(J * e0[:, None], objective.series_lengths(base), hac_lag(objective))
+    cov = Ainv @ S @ Ainv
     return np.sqrt(np.clip(np.diag(cov), 0, None))
+
+
+def hac_lag(objective: Objective) -> int:
+    """Bartlett lag (samples) of the long-run covariance: four correlation lengths of
+    low-passed white noise, 4·f_s/(2·f_lp), when the objective low-passes; else the
+    Newey–West rule 4·(N/100)^(2/9)."""
+    n = min(len(m) for m in objective.meas.values())
+    nw = int(4 * (n / 100.0) ** (2.0 / 9.0))
+    return max(nw, int(round(4 * objective.fs / (2 * objective.fc)))) if objective.fc > 0 else nw
+
+
+def _long_run_covariance(scores: np.ndarray, lengths: list, lag: int) -> np.ndarray:
+    """Σ over series of Γ0 + Σ_{k=1..L} (1 − k/(L+1))·(Γk + Γkᵀ), Γk = Σ_t s_t s_{t+k}ᵀ
+    (Newey–West with Bartlett weights).  ``scores``: rows s_t = e_t·∂e_t/∂θ stacked test by
+    test with the channels interleaved as Objective.whitened stacks them; ``lengths``:
+    (samples, channels) of each test."""
+    S = np.zeros((scores.shape[1], scores.shape[1]))
+    i = 0
+    for n, nch in lengths:
+        block = scores[i:i + n * nch].reshape(n, nch, -1)
+        i += n * nch
+        for c in range(nch):
+            x = block[:, c, :]
+            S += x.T @ x
+            for k in range(1, min(lag, n - 1) + 1):
+                G = x[:-k].T @ x[k:]
+                S += (1.0 - k / (lag + 1.0)) * (G + G.T)
+    return S
 
 
 def _weighted_residuals(objective: Objective, predictions: dict) -> np.ndarray:
@@ -343,32 +378,65 @@ class IdentificationResult:
         return dc.asdict(self)
 
 
+class _WindowedFactory:
+    """A problem factory whose problems fit the first ``window_s`` seconds (picklable)."""
+
+    def __init__(self, inner, window_s: float):
+        self.inner, self.window_s = inner, window_s
+
+    def __call__(self):
+        return self.inner().set_fit_window(self.window_s)
+
+
+POLISH_CHECKPOINT = "polish.pkl"
+
+
 def run_identification(factory, params, opts, out_dir, resume=False, workers=None,
                        stop_after_generations=None, errors=True) -> IdentificationResult | None:
-    """Full pipeline: search (checkpointed), standard errors, result.json.
+    """Full pipeline: search (checkpointed), polish, standard errors, result.json.
 
     ``factory()`` builds a problem with ``objectives_of(values_list)``, ``predict(values)`` ->
-    {test: (n, nch)} and ``objective`` (an :class:`Objective`).  Returns None if stopped early."""
+    {test: (n, nch)} and ``objective`` (an :class:`Objective`), and ``set_fit_window(s)``
+    when ``opts.window_schedule_s`` is used.  With a schedule, CMA-ES runs on its first window
+    and Levenberg–Marquardt refines on each following window and on ``fit_window_s``
+    (IdentifyOptions.window_schedule_s); each refined window is checkpointed too.  Returns
+    None if stopped early."""
     from drakeiso.identify.params import unit_vector, values_of
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     x0 = unit_vector(params, [p.initial for p in params])
     nworkers = workers if workers is not None else (opts.workers or os.cpu_count() or 1)
-    with Evaluator(factory, nworkers) as ev:
+    windows = list(opts.window_schedule_s) + [opts.fit_window_s] if opts.window_schedule_s else []
+    search_factory = _WindowedFactory(factory, windows[0]) if windows else factory
+    with Evaluator(search_factory, nworkers) as ev:
         st = cma_search(lambda X: ev([values_of(params, x) for x in X]), x0, params, opts, out_dir,
                         resume, stop_after_generations)
         if not st.done:
             return None
         prob = ev.problem()
     t0 = time.time()
-    best_x, evaluations = st.best_x, st.evaluations
+    x, evaluations = st.best_x, st.evaluations
     if opts.polish_iterations > 0:
-        x, f, n = least_squares_polish(prob, params, st.best_x, opts.polish_iterations)
-        evaluations += n
-        if f < st.best_f:
-            best_x = x
-    best = values_of(params, best_x)
+        ckpt = out_dir / POLISH_CHECKPOINT
+        done = pickle.loads(ckpt.read_bytes()) if resume and ckpt.exists() else []
+        for k, w in enumerate(windows or [None]):
+            if k < len(done):  # refined before an interruption
+                x, evaluations = done[k]
+                continue
+            if w is not None:
+                prob.set_fit_window(w)
+            if k == len(windows or [None]) - 1 and opts.final_accuracy > 0:
+                prob.set_integrator(0.0, opts.final_accuracy)
+            x, _, n = least_squares_polish(prob, params, x, opts.polish_iterations)
+            evaluations += n
+            done.append((x, evaluations))
+            atomic_write_bytes(ckpt, pickle.dumps(done))
+    elif windows:
+        prob.set_fit_window(windows[-1])
+    if opts.final_accuracy > 0:  # (also when every window was refined before a resume)
+        prob.set_integrator(0.0, opts.final_accuracy)
+    best = values_of(params, x)
     fit = prob.objective.fit(prob.predict(best))
     se = gauss_newton_errors(prob, best, params, prob.objective) if errors else np.full(len(best), np.nan)
     res = IdentificationResult(

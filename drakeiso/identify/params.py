@@ -74,6 +74,15 @@ class IdentifyOptions:
     candidates are simulated up to there only.  A release test of the Solarino building is
     at rest again ~10 s after the release: the quiet tail of a 30 s record holds only noise
     and costs two thirds of the simulation."""
+    window_schedule_s: typing.List[float] = dc.field(default_factory=list)
+    """Coarse-to-fine fit windows, s, shortest first, each shorter than ``fit_window_s``
+    (empty: none).  The CMA-ES search (with its IPOP restarts) runs on the first window,
+    where one or two isolation cycles cannot be matched a whole period out of phase, so the
+    objective has one basin; Levenberg–Marquardt (``polish_iterations``, required) then
+    refines the optimum on each following window and finally on ``fit_window_s``.  Over
+    five cycles a 10 % frequency error shifts the last cycle by half a period: searched
+    there directly, the objective has many local minima (see the README's Identification
+    section for the measured effect)."""
     weights: typing.Dict[str, float] = dc.field(default_factory=dict)
     """Channel weights (default 1)."""
     step_s: float = 0.002
@@ -81,6 +90,12 @@ class IdentifyOptions:
     so error control would step for the worst copy); 0: error-controlled RK3 at ``accuracy``."""
     accuracy: float = 1e-4
     """Integrator accuracy when ``step_s`` is 0."""
+    final_accuracy: float = 0.0
+    """If > 0: the Levenberg–Marquardt refinement on the final window, the reported
+    objective, NRMSE and standard errors use error-controlled RK3 at this accuracy instead
+    of the search's fixed step, so the estimates do not carry the fixed step's bias (on the
+    Solarino release tests a 5 ms step moves f2 by 0.4 %, many standard errors at 2 %
+    noise).  Needs ``polish_iterations`` > 0."""
     workers: int = 0
     """Parallel worker processes (0: all cores)."""
     superstructure: str = ""
@@ -158,6 +173,9 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
     for fld in ("lowpass_hz", "skip_s", "fit_window_s", "step_s"):
         if not getattr(spec.options, fld) >= 0:
             raise InputError(path, f"options.{fld}", f"must be >= 0, got {getattr(spec.options, fld)}")
+    _check_schedule(path, spec.options)
+    if spec.options.final_accuracy < 0 or (spec.options.final_accuracy > 0 and spec.options.polish_iterations <= 0):
+        raise InputError(path, "options.final_accuracy", "must be >= 0, and > 0 needs polish_iterations > 0")
     out, names = [], set()
     for i, p in enumerate(spec.parameters):
         fld = f"parameters[{i}]"
@@ -188,6 +206,19 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
         init = p.initial if math.isfinite(p.initial) else float(current)
         out.append(Parameter(p.name, p.path, p.lower, p.upper, p.scale == "log", None, _initial(init, p)))
     return out, spec.options
+
+
+def _check_schedule(path, o: IdentifyOptions):
+    w = list(o.window_schedule_s)
+    if not w:
+        return
+    fld = "options.window_schedule_s"
+    if any(not (x > 0) for x in w) or any(b <= a for a, b in zip(w, w[1:])):
+        raise InputError(path, fld, f"must be positive and increasing, got {w}")
+    if o.fit_window_s > 0 and w[-1] >= o.fit_window_s:
+        raise InputError(path, fld, f"windows must be shorter than fit_window_s = {o.fit_window_s} s, got {w}")
+    if o.polish_iterations <= 0:
+        raise InputError(path, fld, "the longer windows are refined by Levenberg–Marquardt: set polish_iterations > 0")
 
 
 def _initial(value, p: ParameterSpec) -> float:

@@ -87,25 +87,42 @@ class DiagramProblem:
         self.model_path = Path(model_path)
         self.mspec, self.model, self.dataset, self.params, self.opts = mspec, model, dataset, params, opts
         o = self.opts
-        self.config = (SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=o.step_s,
-                                       use_error_control=False, publish_every_time_step=False)
-                       if o.step_s > 0 else
-                       SimulatorConfig(integration_scheme="runge_kutta3", accuracy=o.accuracy,
-                                       max_step_size=0.01, publish_every_time_step=False))
+        self.set_integrator(o.step_s, o.accuracy)
         self.groups = []
         free = [t for t in self.dataset.tests if t.kind != "ground_motion"]
         if free:
             self.groups.append(free)
         self.groups += [[t] for t in self.dataset.tests if t.kind == "ground_motion"]
         self._runners = {}
+        self.set_fit_window(o.fit_window_s)
+
+    def set_integrator(self, step_s: float, accuracy: float):
+        """RK3 with the fixed step ``step_s`` (s), or error-controlled at ``accuracy`` when
+        ``step_s`` is 0 (the batched copies then share the step of the worst one)."""
+        if getattr(self, "_integrator", None) == (step_s, accuracy):
+            return self
+        self._integrator = (step_s, accuracy)
+        self.config = (SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step_s,
+                                       use_error_control=False, publish_every_time_step=False)
+                       if step_s > 0 else
+                       SimulatorConfig(integration_scheme="runge_kutta3", accuracy=accuracy,
+                                       max_step_size=0.01, publish_every_time_step=False))
+        self._runners = {}  # built again with the new configuration
+        return self
+
+    def set_fit_window(self, window_s: float):
+        """Fit (and simulate) the first ``window_s`` seconds of each record (0: all); the
+        objective's normalising variances are those of the measured signals in the window."""
         fs = self.dataset.tests[0].sample_rate_hz
-        # fit window: the first n_fit samples of each test (options.fit_window_s; 0: all)
-        self.n_fit = {t.name: (min(t.n_samples, int(round(o.fit_window_s * fs)) + 1)
-                               if o.fit_window_s > 0 else t.n_samples) for t in self.dataset.tests}
+        self.window_s = window_s
+        self.n_fit = {t.name: (min(t.n_samples, int(round(window_s * fs)) + 1)
+                               if window_s > 0 else t.n_samples) for t in self.dataset.tests}
+        o = self.opts
         self.objective = Objective({t.name: self._measured(t)[: self.n_fit[t.name]]
                                     for t in self.dataset.tests}, fs,
                                    {t.name: self._channels(t) for t in self.dataset.tests},
                                    o.lowpass_hz, o.skip_s, o.weights)
+        return self
 
     def _channels(self, test):
         known = set(self.model.sensor_names())

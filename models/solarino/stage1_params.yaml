@@ -25,6 +25,12 @@ options:
   skip_s: 0.5
   # The building is at rest again ~9 s after the release: fit (and simulate) 10 s.
   fit_window_s: 10.0
+  # Coarse to fine: CMA-ES on the first 3 s (about one isolation cycle after the skipped
+  # 0.5 s, so a 10 % frequency error costs a tenth of a period, not half of one), then
+  # Levenberg-Marquardt on 6 s and on the 10 s window.  Searched directly on 10 s from 10 %
+  # off, LM stalled at J = 3.0 and CMA-ES (791 evaluations) ended 6 % off; LM alone on a
+  # 2.5 s window from the same start came within 0.6 % in 43 s.
+  window_schedule_s: [3.0, 6.0]
   # Y channels: a rigid building released along x does not turn in this model (08, 13 are
   # zero); sensor 07 is turned from Y (tests 1-5) to X (tests 6-8) between tests, and one
   # model file holds one orientation: leave these three out of stage 1.
@@ -36,9 +42,16 @@ options:
   # more than one of 10 (2 workers).
   popsize: 20
   sigma0: 0.25
-  tol_x: 1.0e-4
+  # CMA-ES only has to find the basin (LM on the 3 s window converges from 10 % off):
+  # stop when its steps are below 1 % of every range
+  tol_x: 1.0e-2
   restarts: 1
   # Levenberg-Marquardt on the residuals from the best CMA-ES point (a sum of squares:
   # converges in a few iterations where the evolution strategy crawls)
-  polish_iterations: 15
+  polish_iterations: 10
+  # ... and on the final 10 s window error-controlled (the data's own accuracy): the
+  # estimates hardly change, but the standard errors do — at the fixed step the forward
+  # differences see the discretised stick-slip and came out ~3x too small (2 % noise:
+  # errors up to 48 SE at 5 ms, up to 7 SE error-controlled)
+  final_accuracy: 1.0e-6
   max_evaluations: 3000
