@@ -59,8 +59,8 @@ def solarino_bhm_lcfm():
 
 
 # the longest tests, s (measured alone on this machine: the hidden-effect diagnoses)
-LONG_TESTS = {"[large_deformation]": 165, "[coulomb_friction]": 131, "[superstructure_flexibility]": 125,
-              "test_cli_finds_sensor_orientation": 107, "[trilinear_hysteresis]": 95, "[torsion]": 84, "[none]": 28}
+LONG_TESTS = {"[large_deformation]": 176, "[superstructure_flexibility]": 177, "[coulomb_friction]": 153,
+              "test_cli_finds_sensor_orientation": 117, "[trilinear_hysteresis]": 105, "[torsion]": 86, "[none]": 38}
 
 
 def _cost_s(item) -> float:

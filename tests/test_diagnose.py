@@ -24,7 +24,7 @@ from drakeiso.diagnose.synth import BUILDINGS, draw_case, write_case
 #            duration of each of the two release tests, s)
 FAST = {
     "none": ("frame3", 11, {}, 6.0),
-    "superstructure_flexibility": ("solarino", 12, {"lambda_k": 0.10, "lambda_c": 0.35}, 6.0),
+    "superstructure_flexibility": ("solarino", 12, {"lambda_k": 0.10, "lambda_c": 0.35}, 4.0),
     "torsion": ("frame3", 13, {"e_y": 0.20}, 6.0),
     "coulomb_friction": ("solarino", 14, {"u_d0": 0.15}, 4.0),
     "trilinear_hysteresis": ("frame3", 15, {"u_B": 0.25, "f2": 0.08}, 4.0),
