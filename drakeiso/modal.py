@@ -73,6 +73,14 @@ def _isolation_stiffness(model: BuildingModel) -> np.ndarray:
     return Kb
 
 
+def _isolated_stiffness(model: BuildingModel, lambda_k: float) -> np.ndarray:
+    """λk·K with the isolation's initial stiffness added on the base floor's DOFs (N/m, N·m/rad)."""
+    Kt = lambda_k * model.K
+    nd = model.n_dof_per_floor
+    Kt[:nd, :nd] += _isolation_stiffness(model)
+    return Kt
+
+
 def modal_analysis(model: BuildingModel, fixed_base: bool = False,
                    lambda_k: float | None = None, lambda_c: float | None = None) -> Modes:
     """Modes of the condensed model; λk, λc default to the model file's values."""
@@ -88,9 +96,7 @@ def modal_analysis(model: BuildingModel, fixed_base: bool = False,
     else:
         M = model.mass_matrix()
         Kd = model.K
-        Kt = lk * model.K
-        nd = model.n_dof_per_floor
-        Kt[:nd, :nd] += _isolation_stiffness(model)
+        Kt = _isolated_stiffness(model, lk)
         labels = dof_labels(model)
     w2, phi = scipy.linalg.eigh(Kt, M)
     w = np.sqrt(np.clip(w2, 0, None))
@@ -112,9 +118,7 @@ def state_eigenvalues(model: BuildingModel, lambda_k: float | None = None,
     lk = model.lambda_k if lambda_k is None else lambda_k
     a = model.damping_coefficient(lk, lambda_c)
     M = model.mass_matrix()
-    Kt = lk * model.K
-    nd = model.n_dof_per_floor
-    Kt[:nd, :nd] += _isolation_stiffness(model)
+    Kt = _isolated_stiffness(model, lk)
     n = len(M)
     Minv = np.linalg.inv(M)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ Kt, -a * (Minv @ model.K)]])

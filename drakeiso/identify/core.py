@@ -420,13 +420,14 @@ def run_identification(factory, params, opts, out_dir, resume=False, workers=Non
     if opts.polish_iterations > 0:
         ckpt = out_dir / POLISH_CHECKPOINT
         done = pickle.loads(ckpt.read_bytes()) if resume and ckpt.exists() else []
-        for k, w in enumerate(windows or [None]):
+        stages = windows or [None]  # None: the problem's own fit window
+        for k, w in enumerate(stages):
             if k < len(done):  # refined before an interruption
                 x, evaluations = done[k]
                 continue
             if w is not None:
                 prob.set_fit_window(w)
-            if k == len(windows or [None]) - 1 and opts.final_accuracy > 0:
+            if k == len(stages) - 1 and opts.final_accuracy > 0:
                 prob.set_integrator(0.0, opts.final_accuracy)
             x, _, n = least_squares_polish(prob, params, x, opts.polish_iterations)
             evaluations += n

@@ -93,9 +93,9 @@ class IdentifyOptions:
     final_accuracy: float = 0.0
     """If > 0: the Levenberg–Marquardt refinement on the final window, the reported
     objective, NRMSE and standard errors use error-controlled RK3 at this accuracy instead
-    of the search's fixed step, so the estimates do not carry the fixed step's bias (on the
-    Solarino release tests a 5 ms step moves f2 by 0.4 %, many standard errors at 2 %
-    noise).  Needs ``polish_iterations`` > 0."""
+    of the search's fixed step.  On the Solarino release tests the estimates hardly move,
+    but the forward differences of a fixed-step run see the discretised stick–slip and
+    gave standard errors ~3× too small.  Needs ``polish_iterations`` > 0."""
     workers: int = 0
     """Parallel worker processes (0: all cores)."""
     superstructure: str = ""

@@ -93,7 +93,6 @@ class DiagramProblem:
         if free:
             self.groups.append(free)
         self.groups += [[t] for t in self.dataset.tests if t.kind == "ground_motion"]
-        self._runners = {}
         self.set_fit_window(o.fit_window_s)
 
     def set_integrator(self, step_s: float, accuracy: float):
