@@ -168,3 +168,108 @@ def integrate_acceleration(t, a, highpass_hz: float = 0.05, order: int = 4,
         v = _cumtrapz(t, a) + v0
         u = _cumtrapz(t, v) + u0
     return v, u
+
+
+CENTRE_OF_MASS_CHANNELS = {"x": "cm_x", "y": "cm_y", "rz": "cm_rz"}
+"""Names of the combined channels of :func:`centre_of_mass_map`, per plan component."""
+
+
+def centre_of_mass_map(model: BuildingModel, channel_names, exclude=()):
+    """Linear map from accelerometer channels to the whole building's centre-of-mass motion.
+
+    Momentum balance of the building (all floors, whatever the superstructure does):
+
+        M·a_G = Σ_f m_f·a_f = −F_iso,     I_G·α_G = Σ_f [I_f·α_f + m_f·(r_f × a_f)_z] = −M_iso,
+
+    with a_f the acceleration of floor f's centre of mass, r_f its plan position relative to
+    the building's centre of mass G, I_G = Σ_f (I_f + m_f |r_f|²) (kg, kg·m²).  So a_G and
+    α_G are the isolation system's resultant force and moment over the building's mass and
+    inertia: a post-release burst of a flexible superstructure (floors swinging against each
+    other) cancels out of them, while every single floor's accelerometer carries it.
+
+    Each floor's plan motion q_f = [a_x, a_y, α] (m/s², m/s², rad/s²; the model's DOFs only)
+    is referred to G and estimated from the sensors on that floor (rows of
+    :func:`sensor_row`).  Reading the papers leave open (documented here): a floor whose
+    sensors do not determine all of q_f takes the components they miss — rotation first,
+    then y, then x — from the linear interpolation in elevation of the floors whose sensors
+    do determine q_f (constant beyond the highest/lowest such floor), and the remaining
+    components from its own sensors.  For the Solarino layout (pairs of x sensors on the
+    base and the roof, one x sensor on floors 1–3) this interpolates the rotation of floors
+    1–3 and takes their translation from their own sensor.  For rigid-building motion the
+    map is exact; a floor without sensors takes the interpolated motion.
+
+    Args:
+        model: the building (floor masses, inertias, centres of mass, elevations; sensors).
+        channel_names: the channels of the data, in order (unknown channels get weight 0).
+        exclude: channels not to use (e.g. a sensor whose orientation is in doubt).
+    Returns:
+        (names, A): the combined channel names (cm_x, cm_y, cm_rz for the model's DOFs) and
+        A of shape (len(names), len(channel_names)) with combined = A @ readings.
+    Raises:
+        ValueError: no floor's sensors determine all plan components of the model.
+    """
+    by = {s.name: s for s in model.sensors}
+    comps = [c for c in PLAN if c in model.dofs]
+    cols = [PLAN.index(c) for c in comps]
+    nf, nc = len(model.floors), len(comps)
+    m = np.array([f.mass_kg for f in model.floors])
+    com = np.array([np.asarray(f.com_m, float)[:2] for f in model.floors])
+    G = m @ com / m.sum()
+    z = np.array([f.elevation_m for f in model.floors])
+    channel_names = list(channel_names)
+    used = [j for j, c in enumerate(channel_names) if c in by and c not in set(exclude)
+            and np.linalg.norm(by[c].direction[:2]) > 1e-9]
+    rows = {f: [] for f in range(nf)}  # floor -> [(channel index, sensor row over comps)]
+    for j in used:
+        s = by[channel_names[j]]
+        rows[s.floor].append((j, sensor_row(s.position_m, s.direction, G)[cols]))
+    n = len(channel_names)
+    Q = np.zeros((nf, nc, n))  # q_f = Q[f] @ readings
+
+    def select(f):
+        S = np.zeros((len(rows[f]), n))
+        S[np.arange(len(rows[f])), [j for j, _ in rows[f]]] = 1.0
+        return np.array([r for _, r in rows[f]]).reshape(-1, nc), S
+
+    complete = []
+    for f in range(nf):
+        R, S = select(f)
+        if len(R) and np.linalg.matrix_rank(R) == nc:
+            Q[f] = np.linalg.pinv(R) @ S
+            complete.append(f)
+    if not complete:
+        raise ValueError(f"no floor has sensors that determine all of its plan motion {comps} "
+                         f"(channels {[channel_names[j] for j in used]})")
+    complete.sort(key=lambda f: z[f])
+    zc = z[complete]
+    fill_order = [comps.index(c) for c in ("rz", "y", "x") if c in comps]
+    for f in set(range(nf)) - set(complete):
+        k = int(np.clip(np.searchsorted(zc, z[f]) - 1, 0, max(len(zc) - 2, 0)))
+        if len(zc) == 1:
+            prior = Q[complete[0]]
+        else:
+            t = float(np.clip((z[f] - zc[k]) / (zc[k + 1] - zc[k]), 0.0, 1.0))
+            prior = (1 - t) * Q[complete[k]] + t * Q[complete[k + 1]]
+        R, S = select(f)
+        Q[f] = prior
+        for size in range(1, nc + 1):  # fewest interpolated components, rotation first
+            fill = next((list(F) for F in itertools.combinations(fill_order, size)
+                         if (keep := [i for i in range(nc) if i not in F])
+                         and len(R) and np.linalg.matrix_rank(R[:, keep]) == len(keep)), None)
+            if fill is not None:
+                keep = [i for i in range(nc) if i not in fill]
+                Q[f][keep] = np.linalg.pinv(R[:, keep]) @ (S - R[:, fill] @ prior[fill])
+                break
+    r = com - G
+    I = np.array([f.inertia_z_kg_m2 for f in model.floors])
+    zero = np.zeros(n)
+    q = {c: [Q[f][comps.index(c)] if c in comps else zero for f in range(nf)] for c in PLAN}
+    ax = [q["x"][f] - q["rz"][f] * r[f, 1] for f in range(nf)]  # floor centre of mass, m/s²
+    ay = [q["y"][f] + q["rz"][f] * r[f, 0] for f in range(nf)]
+    combined = {
+        "x": sum(m[f] * ax[f] for f in range(nf)) / m.sum(),
+        "y": sum(m[f] * ay[f] for f in range(nf)) / m.sum(),
+        "rz": sum(I[f] * q["rz"][f] + m[f] * (r[f, 0] * ay[f] - r[f, 1] * ax[f]) for f in range(nf))
+        / (I.sum() + m @ np.sum(r ** 2, axis=1)),
+    }
+    return [CENTRE_OF_MASS_CHANNELS[c] for c in comps], np.array([combined[c] for c in comps])

@@ -53,8 +53,8 @@ def plot_fit(problem, values, out: Path):
 
     pred = problem.predict(values)
     for t in problem.dataset.tests:
-        meas = problem._measured(t)
-        names = problem._channels(t)
+        meas = problem.fit_measured(t)
+        names = problem.fit_channels(t)
         fig, axes = plt.subplots(len(names), 1, figsize=(9, 1.5 * len(names) + 1), sharex=True, squeeze=False)
         tt = t.time_s - t.time_s[0]
         for i, c in enumerate(names):

@@ -117,6 +117,24 @@ def _eval_worker(values_list):
     return _WORKER["problem"].objectives_of(values_list)
 
 
+def _configure(problem, window_s, integrator):
+    if getattr(problem, "window_s", None) != window_s:
+        problem.set_fit_window(window_s)
+    problem.set_integrator(*integrator)
+    return problem
+
+
+def _predict_batch(problem, values_list):
+    try:
+        return problem.predict_many(values_list)
+    except RuntimeError:  # integrator failure of a wild candidate: the batch has no result
+        return [None] * len(values_list)
+
+
+def _predict_worker(window_s, integrator, values_list):
+    return _predict_batch(_configure(_WORKER["problem"], window_s, integrator), values_list)
+
+
 class Evaluator:
     """Evaluates objective values of many parameter vectors, in parallel if workers > 1."""
 
@@ -150,6 +168,21 @@ class Evaluator:
         out = [None] * len(values_list)
         for w, part in enumerate(parts):
             out[w::self.workers] = part
+        return out
+
+    def predict_many(self, values_list, window_s: float, integrator: tuple) -> list:
+        """Predictions of each candidate (None where its batch failed) on the first
+        ``window_s`` s with ``integrator`` = (fixed step s, accuracy).  Fixed-step batches are
+        split over the workers (a copy's result does not depend on its batch); an
+        error-controlled batch shares one step sequence, so it runs here, in one batch,
+        whatever the number of workers."""
+        if self.pool is None or integrator[0] <= 0:
+            return _predict_batch(_configure(self.problem(), window_s, integrator), values_list)
+        chunks = [values_list[i::self.workers] for i in range(self.workers)]
+        futures = [self.pool.submit(_predict_worker, window_s, integrator, c) for c in chunks if c]
+        out = [None] * len(values_list)
+        for w, f in enumerate(futures):
+            out[w::self.workers] = f.result()
         return out
 
 
@@ -294,15 +327,26 @@ def _weighted_residuals(objective: Objective, predictions: dict) -> np.ndarray:
     return np.concatenate(out)
 
 
-def least_squares_polish(problem, params, x0: np.ndarray, iterations: int, h: float = 1e-4):
+def least_squares_polish(problem, params, x0: np.ndarray, iterations: int, h: float = 1e-3,
+                         tol: float = 1e-9, retries: int = 2, predict_many=None):
     """Levenberg–Marquardt on the weighted residuals, in the normalised [0, 1] space.
 
-    Each iteration simulates one batch: x + h·e_j (forward-difference Jacobian, steps
-    reversed at the upper bound) and the three steps (JᵀJ + μ·diag JᵀJ) δ = −Jᵀe for
-    μ ∈ {μ/10, μ, 10μ}; the best of them is kept if it lowers J, else μ grows 100-fold.
-    Stops when J improves by less than 1e-9 relatively.  Returns (x, J, evaluations)."""
+    An iteration simulates x + h·e_j (forward-difference Jacobian, steps reversed at the
+    upper bound) and, in one batch, the steps (JᵀJ + m·diag JᵀJ) δ = −Jᵀe for the five
+    damping values m ∈ μ·{10⁻², 10⁻¹, 1, 10, 10²}; the best is kept (μ ← its m) if it lowers
+    J.  If none does, the same Jacobian is tried again with μ·10³ (at most ``retries``
+    times) before the iteration counts as failed.  Stops after ``iterations``, or when an
+    accepted step improves J by less than ``tol`` relatively.  Returns (x, J, evaluations).
+
+    h = 10⁻³ of each range: at the search's fixed step the residuals move in small jumps
+    with the discretised stick–slip switching, and with 10⁻⁴ those jumps made the Jacobian
+    wrong often enough that most iterations were rejected (Solarino stage 1, flexible data:
+    3 of 8 accepted).  ``predict_many(values_list)`` (default: the problem's, one batch)
+    may spread the simulations over workers; it returns None for a failed candidate."""
     from drakeiso.errors import InputError
     from drakeiso.identify.params import values_of
+
+    predict = predict_many or (lambda vs: _predict_batch(problem, vs))
 
     def simulate(xs):
         preds = [None] * len(xs)
@@ -314,12 +358,15 @@ def least_squares_polish(problem, params, x0: np.ndarray, iterations: int, h: fl
             except InputError:
                 pass
         if ok:
-            try:
-                for i, pr in zip(ok, problem.predict_many([values_of(params, xs[i]) for i in ok])):
-                    preds[i] = pr
-            except RuntimeError:
-                pass
+            for i, pr in zip(ok, predict([values_of(params, xs[i]) for i in ok])):
+                preds[i] = pr
         return preds
+
+    def sse(p):
+        if p is None:
+            return math.inf
+        r = _weighted_residuals(problem.objective, p)
+        return float(r @ r)
 
     x = np.clip(np.asarray(x0, float), 0.0, 1.0)
     e = _weighted_residuals(problem.objective, simulate([x])[0])
@@ -332,30 +379,35 @@ def least_squares_polish(problem, params, x0: np.ndarray, iterations: int, h: fl
             xj[j] += h if x[j] + h <= 1.0 else -h
             steps.append(xj)
         preds = simulate(steps)
+        evals += n
         if any(p is None for p in preds):
             break
         J = np.column_stack([(_weighted_residuals(problem.objective, p) - e) / (s[j] - x[j])
                              for j, (s, p) in enumerate(zip(steps, preds))])
         A, g = J.T @ J, J.T @ e
-        trials = []
-        for m in (mu / 10, mu, mu * 10):
-            try:
-                d = np.linalg.solve(A + m * np.diag(np.maximum(np.diag(A), 1e-12)), -g)
-            except np.linalg.LinAlgError:
-                continue
-            trials.append((m, np.clip(x + d, 0.0, 1.0)))
-        tp = simulate([t for _, t in trials])
-        evals += n + len(trials)
-        fs = [float(_weighted_residuals(problem.objective, p) @ _weighted_residuals(problem.objective, p))
-              if p is not None else math.inf for p in tp]
-        i = int(np.argmin(fs)) if fs else 0
-        if not fs or fs[i] >= f:
-            mu *= 100
+        D = np.diag(np.maximum(np.diag(A), 1e-12))
+        accepted = False
+        for _retry in range(retries + 1):
+            trials = []
+            for m in mu * np.array([1e-2, 1e-1, 1.0, 1e1, 1e2]):
+                try:
+                    trials.append((m, np.clip(x + np.linalg.solve(A + m * D, -g), 0.0, 1.0)))
+                except np.linalg.LinAlgError:
+                    continue
+            tp = simulate([t for _, t in trials])
+            evals += len(trials)
+            fs = [sse(p) for p in tp]
+            i = int(np.argmin(fs)) if fs else 0
+            if fs and fs[i] < f:
+                accepted = True
+                break
+            mu *= 1e3
+        if not accepted:
             continue
         improvement = (f - fs[i]) / f
         mu, x, f = trials[i][0], trials[i][1], fs[i]
         e = _weighted_residuals(problem.objective, tp[i])
-        if improvement < 1e-9:
+        if improvement < tol:
             break
     return x, f, evals
 
@@ -389,6 +441,11 @@ class _WindowedFactory:
 
 
 POLISH_CHECKPOINT = "polish.pkl"
+FINAL_ITERATIONS = 3
+"""Levenberg–Marquardt iterations of the error-controlled refinement (options.final_accuracy)
+after the fixed-step one on the final window: it only removes the fixed step's small bias
+(an error-controlled batch cannot be split over workers, and 40 iterations of it took
+over 10 minutes on the Solarino stage 1)."""
 
 
 def run_identification(factory, params, opts, out_dir, resume=False, workers=None,
@@ -415,26 +472,27 @@ def run_identification(factory, params, opts, out_dir, resume=False, workers=Non
         if not st.done:
             return None
         prob = ev.problem()
-    t0 = time.time()
-    x, evaluations = st.best_x, st.evaluations
-    if opts.polish_iterations > 0:
-        ckpt = out_dir / POLISH_CHECKPOINT
-        done = pickle.loads(ckpt.read_bytes()) if resume and ckpt.exists() else []
-        stages = windows or [None]  # None: the problem's own fit window
-        for k, w in enumerate(stages):
-            if k < len(done):  # refined before an interruption
-                x, evaluations = done[k]
-                continue
-            if w is not None:
-                prob.set_fit_window(w)
-            if k == len(stages) - 1 and opts.final_accuracy > 0:
-                prob.set_integrator(0.0, opts.final_accuracy)
-            x, _, n = least_squares_polish(prob, params, x, opts.polish_iterations)
-            evaluations += n
-            done.append((x, evaluations))
-            atomic_write_bytes(ckpt, pickle.dumps(done))
-    elif windows:
-        prob.set_fit_window(windows[-1])
+        t0 = time.time()
+        x, evaluations = st.best_x, st.evaluations
+        if opts.polish_iterations > 0:
+            ckpt = out_dir / POLISH_CHECKPOINT
+            done = pickle.loads(ckpt.read_bytes()) if resume and ckpt.exists() else []
+            fixed = (opts.polish_step_s or opts.step_s, opts.accuracy)
+            stages = [(w, fixed, opts.polish_iterations) for w in (windows or [prob.window_s])]
+            if opts.final_accuracy > 0:
+                stages.append((stages[-1][0], (0.0, opts.final_accuracy), min(opts.polish_iterations, FINAL_ITERATIONS)))
+            for k, (w, integrator, iterations) in enumerate(stages):
+                if k < len(done):  # refined before an interruption
+                    x, evaluations = done[k]
+                    continue
+                _configure(prob, w, integrator)
+                x, _, n = least_squares_polish(prob, params, x, iterations, tol=opts.polish_tol,
+                                               predict_many=lambda vs: ev.predict_many(vs, w, integrator))
+                evaluations += n
+                done.append((x, evaluations))
+                atomic_write_bytes(ckpt, pickle.dumps(done))
+        elif windows:
+            prob.set_fit_window(windows[-1])
     if opts.final_accuracy > 0:  # (also when every window was refined before a resume)
         prob.set_integrator(0.0, opts.final_accuracy)
     best = values_of(params, x)

@@ -58,6 +58,17 @@ class IdentifyOptions:
     each costs one batched simulation of n + 4 candidates (forward-difference Jacobian and
     three damping values).  The objective is a sum of squares, so near the optimum this
     converges much faster than the evolution strategy."""
+    polish_step_s: float = 0.0
+    """Fixed RK3 step of the Levenberg–Marquardt refinements, s (0: ``step_s``; with
+    ``final_accuracy`` a short error-controlled refinement follows on the final window).  The forward differences need
+    a smoother objective than the evolution strategy: at the Solarino search step of 5 ms
+    the residuals jump with the discretised stick–slip switching and LM stalled at 3.6× the
+    optimum's J; at 2 ms it converged."""
+    polish_tol: float = 1e-9
+    """A Levenberg–Marquardt refinement stops early when an accepted step improves J by less
+    than this, relatively.  Near the optimum of N effectively independent residuals a
+    1-standard-error change of a parameter changes J by ~J/N, so 1e-5 (N ~ 200 for five
+    10 s tests low-passed at 2 Hz) stops within a few hundredths of a standard error."""
     max_evaluations: int = 4000
     tol_fun: float = 1e-10
     tol_x: float = 1e-8
@@ -84,16 +95,28 @@ class IdentifyOptions:
     there directly, the objective has many local minima (see the README's Identification
     section for the measured effect)."""
     weights: typing.Dict[str, float] = dc.field(default_factory=dict)
-    """Channel weights (default 1)."""
+    """Channel weights (default 1).  With ``channels: centre_of_mass`` the keys are the
+    combined channels (cm_x, cm_y, cm_rz), and a sensor of weight 0 is left out of the
+    combination."""
+    channels: str = "sensors"
+    """What the objective compares: ``sensors`` (every accelerometer channel), or
+    ``centre_of_mass``: the building's centre-of-mass acceleration and rotational
+    acceleration combined from all floors' accelerometers with the floor masses
+    (drakeiso.identify.base_motion.centre_of_mass_map).  By momentum balance these are the
+    isolation system's resultant force and moment over the building's mass and inertia,
+    whatever the superstructure does, so a rigid-superstructure model can be fitted to a
+    flexible building's release without the post-release burst (which is in every floor's
+    signal but cancels in the mass-weighted sum) and without leaving out the first half
+    second, where the release amplitudes and the third hysteresis branch show."""
     step_s: float = 0.002
     """Fixed RK3 step used during the search, s (batched candidates share the integrator,
     so error control would step for the worst copy); 0: error-controlled RK3 at ``accuracy``."""
     accuracy: float = 1e-4
     """Integrator accuracy when ``step_s`` is 0."""
     final_accuracy: float = 0.0
-    """If > 0: the Levenberg–Marquardt refinement on the final window, the reported
-    objective, NRMSE and standard errors use error-controlled RK3 at this accuracy instead
-    of the search's fixed step.  On the Solarino release tests the estimates hardly move,
+    """If > 0: after the fixed-step refinement on the final window, a short one (at most
+    drakeiso.identify.core.FINAL_ITERATIONS iterations), the reported objective, NRMSE and
+    standard errors use error-controlled RK3 at this accuracy instead of a fixed step.  On the Solarino release tests the estimates hardly move,
     but the forward differences of a fixed-step run see the discretised stick–slip and
     gave standard errors ~3× too small.  Needs ``polish_iterations`` > 0."""
     workers: int = 0
@@ -170,10 +193,14 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
     spec = load_typed_yaml(path, SpecFile, "parameter spec")
     if not spec.parameters:
         raise InputError(path, "parameters", "no parameters to identify")
-    for fld in ("lowpass_hz", "skip_s", "fit_window_s", "step_s"):
+    for fld in ("lowpass_hz", "skip_s", "fit_window_s", "step_s", "polish_step_s"):
         if not getattr(spec.options, fld) >= 0:
             raise InputError(path, f"options.{fld}", f"must be >= 0, got {getattr(spec.options, fld)}")
     _check_schedule(path, spec.options)
+    if spec.options.channels not in ("sensors", "centre_of_mass"):
+        raise InputError(path, "options.channels", f"must be sensors or centre_of_mass, got {spec.options.channels!r}")
+    if not 0 <= spec.options.polish_tol < 1:
+        raise InputError(path, "options.polish_tol", f"must be in [0, 1), got {spec.options.polish_tol}")
     if spec.options.final_accuracy < 0 or (spec.options.final_accuracy > 0 and spec.options.polish_iterations <= 0):
         raise InputError(path, "options.final_accuracy", "must be >= 0, and > 0 needs polish_iterations > 0")
     out, names = [], set()

@@ -17,6 +17,7 @@ from pydrake.systems.analysis import SimulatorConfig
 
 from drakeiso.diagram import MakeIsolatedBuildingDiagram, _arm, _bank_specs
 from drakeiso.errors import InputError
+from drakeiso.identify.base_motion import centre_of_mass_map
 from drakeiso.identify.core import Objective
 from drakeiso.identify.params import TEST_U0_PATH, load_spec, set_path
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
@@ -68,6 +69,13 @@ def load_problem_inputs(model_path, dataset_path, spec_path, tests=None):
             raise InputError(spec_path, "options.superstructure", "must be rigid or flexible")
         mspec.superstructure.model = opts.superstructure
         model = model_from_spec(mspec, Path(model_path))
+    if opts.channels == "centre_of_mass":
+        for t in ds.tests:
+            chans = [c for c in t.channel_names if c in set(model.sensor_names())]
+            try:
+                centre_of_mass_map(model, chans, exclude=[c for c in chans if opts.weights.get(c, 1.0) == 0])
+            except ValueError as e:
+                raise InputError(spec_path, "options.channels", f"test {t.name}: {e}") from None
     return mspec, model, ds, params, opts
 
 
@@ -117,11 +125,34 @@ class DiagramProblem:
         self.n_fit = {t.name: (min(t.n_samples, int(round(window_s * fs)) + 1)
                                if window_s > 0 else t.n_samples) for t in self.dataset.tests}
         o = self.opts
-        self.objective = Objective({t.name: self._measured(t)[: self.n_fit[t.name]]
+        self.objective = Objective({t.name: self.fit_measured(t)[: self.n_fit[t.name]]
                                     for t in self.dataset.tests}, fs,
-                                   {t.name: self._channels(t) for t in self.dataset.tests},
+                                   {t.name: self.fit_channels(t) for t in self.dataset.tests},
                                    o.lowpass_hz, o.skip_s, o.weights)
         return self
+
+    def _combination(self, test):
+        """None, or (names, A) of options.channels = centre_of_mass: the combined channels
+        and the map from this test's model channels to them (see IdentifyOptions.channels)."""
+        if self.opts.channels != "centre_of_mass":
+            return None
+        if not hasattr(self, "_combinations"):
+            self._combinations = {}
+        if test.name not in self._combinations:
+            chans = self._channels(test)
+            self._combinations[test.name] = centre_of_mass_map(
+                self.model, chans, exclude=[c for c in chans if self.opts.weights.get(c, 1.0) == 0])
+        return self._combinations[test.name]
+
+    def fit_channels(self, test) -> list:
+        """Names of the signals the objective compares for ``test``."""
+        c = self._combination(test)
+        return self._channels(test) if c is None else c[0]
+
+    def fit_measured(self, test) -> np.ndarray:
+        """(n, len(fit_channels)) measured signals the objective compares, m/s² (rad/s²)."""
+        c = self._combination(test)
+        return self._measured(test) if c is None else self._measured(test) @ c[1].T
 
     def _channels(self, test):
         known = set(self.model.sensor_names())
@@ -186,7 +217,9 @@ class DiagramProblem:
                 for ti, t in enumerate(tests):
                     c = ci * nt + ti
                     cols = [c * ns + names.index(ch) for ch in self._channels(t)]
-                    out[ci][t.name] = res.sensor_accelerations_m_s2[: self.n_fit[t.name], cols]
+                    y = res.sensor_accelerations_m_s2[: self.n_fit[t.name], cols]
+                    comb = self._combination(t)
+                    out[ci][t.name] = y if comb is None else y @ comb[1].T
         return out
 
     def predict(self, values) -> dict:
