@@ -60,7 +60,8 @@ def solarino_bhm_lcfm():
 
 # the longest tests, s (measured alone on this machine: the hidden-effect diagnoses)
 LONG_TESTS = {"[large_deformation]": 176, "[superstructure_flexibility]": 177, "[coulomb_friction]": 153,
-              "test_cli_finds_sensor_orientation": 117, "[trilinear_hysteresis]": 105, "[torsion]": 86, "[none]": 38}
+              "test_cli_finds_sensor_orientation": 117, "[trilinear_hysteresis]": 105, "[torsion]": 86, "[none]": 38,
+              "[velocity_dependent_friction]": 300}
 
 
 def _cost_s(item) -> float:

@@ -28,7 +28,7 @@ FAST = {
     "torsion": ("frame3", 13, {"e_y": 0.20}, 6.0),
     "coulomb_friction": ("solarino", 14, {"u_d0": 0.15}, 4.0),
     "trilinear_hysteresis": ("frame3", 15, {"u_B": 0.25, "f2": 0.08}, 4.0),
-    "velocity_dependent_friction": ("solarino", 16, {"slow_to_fast": 0.35}, 6.0),
+    "velocity_dependent_friction": ("solarino", 16, {"slow_to_fast": 0.35, "v_ref": 0.35, "u_d0": 0.2}, 6.0),
     "sensor_orientation": ("frame3", 17, {}, 6.0),
     "large_deformation": ("fps_block", 18, {"R": 0.05}, 4.0),
 }
@@ -54,14 +54,11 @@ def check_params(case, diag, tol):
         assert err <= t, f"{name}: identified {got:.5g}, truth {true:.5g} (error {err:.3f} > {t})"
 
 
-# Measured in the fast configuration (see the README): every effect but velocity-dependent
-# friction is found with the right parameters in the default suite; μ(v) is named, but its
-# parameters are not reliable in two short tests (kept runnable, marked, with the reason).
-SLOW_OR_FAILING = {
-    "velocity_dependent_friction": pytest.mark.xfail(
-        reason="named correctly, but μ_slow/μ_fast and v_ref trade off in two 6 s tests (0.73 vs 0.25 in one "
-               "run, 0.33 in another)", strict=False),
-}
+# Measured in the fast configuration (see the README): every effect is found with the right
+# parameters in the default suite (μ(v): ρ 0.2593 vs 0.2543, v_ref −10 %, u_d0 −11 % since
+# its starts keep the mean friction, ladder.Extension.keep_mean; before, 0.73 vs 0.25).
+# An effect whose case becomes unreliable goes here with a pytest mark and the reason.
+SLOW_OR_FAILING = {}
 CASES = [pytest.param(e, marks=[pytest.mark.slow] + ([SLOW_OR_FAILING[e]] if SLOW_OR_FAILING[e].name == "xfail" else []))
          if e in SLOW_OR_FAILING else e for e in FAST if e != "sensor_orientation"]
 # sensor_orientation runs through the command line: test_cli_finds_sensor_orientation_and_writes_report

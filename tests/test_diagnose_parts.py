@@ -75,3 +75,25 @@ def test_orientation_correction_reads_the_perpendicular_direction(small_fitter):
     assert np.allclose(only[k][:, i], -own[:, i])
     k2 = f.res.tests[1]
     assert np.allclose(only[k2][:, i], f.res.split(k2, pred[k2])[0][:, i])
+
+
+def test_velocity_dependent_friction_starts_keep_the_mean_friction():
+    """μ(v) starts: each scanned slow-to-fast ratio ρ comes with the Coulomb level scaled by
+    2/(1 + ρ) (the cycle-mean friction (1 + ρ)/2·level unchanged); for pendulum bearings the
+    scanned μ_slow keeps its ratio to the new μ."""
+    import types
+
+    from drakeiso.diagnose.ladder import EXTENSIONS
+
+    ext = EXTENSIONS["velocity_dependent_friction"]
+
+    def P(name, lo, hi):
+        return types.SimpleNamespace(name=name, lower=lo, upper=hi)
+
+    lumped = types.SimpleNamespace(params=[P("u_d0", 1e-4, 0.05), P("slow_to_fast", 0.1, 1.0), P("v_ref", 0.005, 0.5)])
+    starts = ext.starts(lumped, [np.array([0.0028, 0.6, 0.05])], None)
+    for v, rho in zip(starts, (0.3, 0.6, 0.84)):
+        np.testing.assert_allclose(v, [0.0028 * 2 / (1 + rho), rho, 0.05], rtol=1e-12)
+    fps = types.SimpleNamespace(params=[P("mu", 0.005, 0.3), P("mu_slow", 0.0, 0.3), P("v_ref", 0.005, 0.5)])
+    v = ext.starts(fps, [np.array([0.03, 0.015, 0.05])], None)[0]  # μ_slow × 0.5: ρ = 0.25
+    np.testing.assert_allclose(v, [0.03 * 2 / 1.25, 0.25 * 0.03 * 2 / 1.25, 0.05], rtol=1e-12)

@@ -174,6 +174,15 @@ class Extension:
     """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
     for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
     idle, i.e. the old optimum."""
+    keep_mean: str = ""
+    """Friction level (parameter name pattern, e.g. ``u_d0|mu``) rescaled with the scanned
+    slow-to-fast ratio ρ to level·2/(1 + ρ), so that the friction averaged over a velocity
+    cycle (μ(v) runs from ρ·level at rest to the level when fast; (1 + ρ)/2·level as a
+    crude mean) stays the start's level, which is a Coulomb (ρ = 1) one: the extension
+    applies only to rungs without velocity dependence.
+    Without it every start of μ(v) kept the Coulomb optimum's level with a lower ρ — less
+    friction than the data shows — and the fit (Solarino, ρ = 0.25, v_ref 0.074 m/s, u_d0
+    4.7 mm) ended in the local optimum ρ = 0.73, v_ref 0.017 m/s, u_d0 3.0 mm."""
 
     def applies(self, rung: Rung, ctx: Context) -> bool:
         return self.effect not in rung.effects and getattr(self, "_applies_" + self.effect)(rung, ctx)
@@ -194,14 +203,29 @@ class Extension:
             return list(bases)
         i = idx[0]
         p = rung.params[i]
+        level = next((k for k, n in enumerate(names) if n in self.keep_mean.split("|")), None)
         out = []
         for b in bases:
             for f in factors:
                 v = np.array(b, float)
                 v[i] = f * ctx.plan_extent_m if pat.startswith("e_") else f * b[i]
                 v[i] = min(max(v[i], p.lower), p.upper)
+                if level is not None:
+                    v = self._keep_mean(rung, names, b, v, i, level)
                 out.append(v)
         return out
+
+    @staticmethod
+    def _keep_mean(rung, names, base, v, i, level):
+        """v with its friction level rescaled to base level·2/(1 + ρ) (see ``keep_mean``);
+        ρ is the scanned value itself (slow_to_fast) or its ratio to the level (mu_slow)."""
+        absolute = names[i] != "slow_to_fast"
+        rho_v = v[i] / base[level] if absolute else v[i]
+        q = rung.params[level]
+        v[level] = min(max(base[level] * 2.0 / (1 + rho_v), q.lower), q.upper)
+        if absolute:  # the slow friction is an absolute value: keep its ratio to the new level
+            v[i] = min(max(rho_v * v[level], rung.params[i].lower), rung.params[i].upper)
+        return v
 
     # superstructure flexibility ---------------------------------------------------------
     def _applies_superstructure_flexibility(self, rung, ctx):
@@ -353,7 +377,7 @@ EXTENSIONS = {
                                   scan=("u_d0|mu", (0.33, 0.66, 1.0, 1.5)), polish=4),
     "velocity_dependent_friction": Extension("velocity_dependent_friction",
                                              "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
-                                             scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4))),
+                                             scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4)), keep_mean="u_d0|mu"),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
                                       scan=("u_B", (0.6, 1.0, 1.5)), polish=6),
     "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics"),
