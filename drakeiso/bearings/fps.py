@@ -247,7 +247,6 @@ class FPSBearings(BearingBank):
         dpos = np.maximum(delta, 0.0)
         p_normal = N * ddelta - kn * dpos * ddelta         # ≥ 0: damping, or release while N = 0
         stored = 0.5 * kn * dpos ** 2
-        Tt = Td - ddelta[:, None] * n                      # tangential slip velocity
         F = -N[:, None] * n                                # on the slider, dish frame
         # SDM spring N/R on (T_x, T_y)
         spring = np.where(sdm, N / R, 0.0)
@@ -539,7 +538,7 @@ def uplift_intervals(time_s, N, tol_N: float = 0.0) -> list:
     out = []
     for k in range(N.shape[1]):
         off = (N[:, k] <= tol_N) & (time_s > 0)
-        iv, start = [], None
+        iv, start, prev = [], None, None
         for t, o in zip(time_s, off):
             if o and start is None:
                 start = t
@@ -622,7 +621,6 @@ class SuperstructureTie(LeafSystem):
         """(τ (nv) N/N·m, stored J, dissipated power W, Δ per floor m)."""
         q, v = x[: self.nq], x[self.nq:]
         Q = lambda i: q[i[0]] if i is not None else 0.0  # noqa: E731
-        V = lambda i: v[i[1]] if i is not None else 0.0  # noqa: E731
         tau = np.zeros(self.nv)
         stored = power = 0.0
         deltas = []
