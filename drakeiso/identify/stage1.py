@@ -50,6 +50,13 @@ class ProblemFactory:
         return DiagramProblem(self.model_path, self.dataset_path, self.spec_path, self.tests)
 
 
+def _combination_map(model, test, weights):
+    """(names, A) of the centre-of-mass combination of ``test``'s model channels; sensors of
+    weight 0 are left out (IdentifyOptions.channels)."""
+    chans = [c for c in test.channel_names if c in set(model.sensor_names())]
+    return centre_of_mass_map(model, chans, exclude=[c for c in chans if weights.get(c, 1.0) == 0])
+
+
 def load_problem_inputs(model_path, dataset_path, spec_path, tests=None):
     """Model spec, validated model, dataset, parameters and options; all checks up front."""
     mspec = _load_spec(Path(model_path))
@@ -71,9 +78,8 @@ def load_problem_inputs(model_path, dataset_path, spec_path, tests=None):
         model = model_from_spec(mspec, Path(model_path))
     if opts.channels == "centre_of_mass":
         for t in ds.tests:
-            chans = [c for c in t.channel_names if c in set(model.sensor_names())]
             try:
-                centre_of_mass_map(model, chans, exclude=[c for c in chans if opts.weights.get(c, 1.0) == 0])
+                _combination_map(model, t, opts.weights)
             except ValueError as e:
                 raise InputError(spec_path, "options.channels", f"test {t.name}: {e}") from None
     return mspec, model, ds, params, opts
@@ -95,6 +101,7 @@ class DiagramProblem:
         self.model_path = Path(model_path)
         self.mspec, self.model, self.dataset, self.params, self.opts = mspec, model, dataset, params, opts
         o = self.opts
+        self._combinations = {}  # test -> centre-of-mass map (options.channels)
         self.set_integrator(o.step_s, o.accuracy)
         self.groups = []
         free = [t for t in self.dataset.tests if t.kind != "ground_motion"]
@@ -136,12 +143,8 @@ class DiagramProblem:
         and the map from this test's model channels to them (see IdentifyOptions.channels)."""
         if self.opts.channels != "centre_of_mass":
             return None
-        if not hasattr(self, "_combinations"):
-            self._combinations = {}
         if test.name not in self._combinations:
-            chans = self._channels(test)
-            self._combinations[test.name] = centre_of_mass_map(
-                self.model, chans, exclude=[c for c in chans if self.opts.weights.get(c, 1.0) == 0])
+            self._combinations[test.name] = _combination_map(self.model, test, self.opts.weights)
         return self._combinations[test.name]
 
     def fit_channels(self, test) -> list:
