@@ -20,14 +20,19 @@ at the uninterrupted result.  Coarse-to-fine windows (optional, ``window_schedul
 CMA-ES searches the first few seconds of each record only, and Levenberg–Marquardt
 refines on each longer window in turn (IdentifyOptions.window_schedule_s).
 
-Standard errors: Gauss–Newton sandwich at the optimum, cov = A⁻¹·S·A⁻¹ with A = JᵀJ, J the
+Standard errors: Gauss–Newton sandwich at the optimum, cov = A⁻¹·M·A⁻¹ with A = JᵀJ, J the
 Jacobian of the residuals e weighted as the objective weights them (forward differences,
-all steps simulated in one batch), and S the long-run covariance of the scores e_t·J_t
-(Newey–West, Bartlett weights, lag :func:`hac_lag`) summed over channels and tests: the
-residuals are correlated in time — by the low-pass, and by any systematic misfit (model
-or integration error) — and S counts that instead of assuming independent samples.  For
-white noise low-passed at f_lp it reduces to s²·(JᵀJ)⁻¹·f_s/(2·f_lp).  Channels of weight
-0 are left out.
+all steps simulated in one batch), and M = JᵀΣJ with Σ the residuals' covariance, read as
+stationary within each test (:func:`_residual_sandwich`): its auto- and cross-channel
+covariances at lags 0…L are estimated from the residuals, corrected to first order for
+the fit's own projection (the fit absorbs the noise where J lives, so raw residual
+covariances are too small there), and tapered by a Hann window of L = :func:`hac_lag`.
+The residuals are correlated in time — by the low-pass, and by any systematic misfit —
+and M counts that instead of assuming independent samples.  Checked against the exact
+spread of the estimator under white sensor noise (scripts/check_standard_errors.py, 300
+draws): unbiased within 1–5 % for the 11 stage-1 parameters, where the Newey–West
+covariance of the scores used before was 17–24 % low (the scores sum to zero at the
+optimum).  Channels of weight 0 are left out.
 """
 from __future__ import annotations
 
@@ -48,11 +53,23 @@ from drakeiso.io.atomic import atomic_write_bytes, atomic_write_json
 
 
 def lowpass(y: np.ndarray, fs_hz: float, fc_hz: float) -> np.ndarray:
-    """Zero-phase 4th-order Butterworth low-pass along axis 0 (fc_hz ≤ 0: unchanged)."""
+    """Zero-phase 4th-order Butterworth low-pass along axis 0 (fc_hz ≤ 0: unchanged).
+
+    The record is extended by zeros, 4/fc_hz seconds on each side, before filtering (the
+    structure is at rest before a release; beyond the end the data and the prediction are
+    both extended the same way, so their difference is unaffected).  Reading: scipy's
+    default odd extension, 2·y[0] − y[k], weights the noise of the first and last samples
+    so that low-passed white noise has 58× its median variance at the ends (measured at
+    2 Hz / 200 Hz); those samples then dominate the estimate of the initial displacement and
+    the standard errors, which assume stationary residuals, come out too small.  With the
+    zero extension the ends carry at most the median variance (½ at the ends)."""
     if fc_hz <= 0 or fc_hz >= 0.5 * fs_hz:
         return y
     sos = scipy.signal.butter(4, fc_hz, fs=fs_hz, output="sos")
-    return scipy.signal.sosfiltfilt(sos, y, axis=0)
+    y = np.asarray(y, float)
+    pad = int(math.ceil(4.0 * fs_hz / fc_hz))
+    z = np.zeros((pad,) + y.shape[1:])
+    return scipy.signal.sosfiltfilt(sos, np.concatenate([z, y, z]), axis=0, padlen=0)[pad:pad + len(y)]
 
 
 @dc.dataclass
@@ -285,37 +302,84 @@ def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objectiv
         Ainv = np.linalg.pinv(J.T @ J)
     except np.linalg.LinAlgError:
         return np.full(len(values), np.nan)
-    S = _long_run_covariance(J * e0[:, None], objective.series_lengths(base), hac_lag(objective))
-    cov = Ainv @ S @ Ainv
+    cov = Ainv @ _residual_sandwich(J, e0, objective.series_lengths(base), hac_lag(objective), Ainv) @ Ainv
     return np.sqrt(np.clip(np.diag(cov), 0, None))
 
 
 def hac_lag(objective: Objective) -> int:
-    """Bartlett lag (samples) of the long-run covariance: four correlation lengths of
-    low-passed white noise, 4·f_s/(2·f_lp), when the objective low-passes; else the
+    """Lag window L (samples) of the residual covariance: eight correlation lengths of
+    low-passed white noise, 8·f_s/(2·f_lp), when the objective low-passes; else the
     Newey–West rule 4·(N/100)^(2/9)."""
     n = min(len(m) for m in objective.meas.values())
     nw = int(4 * (n / 100.0) ** (2.0 / 9.0))
-    return max(nw, int(round(4 * objective.fs / (2 * objective.fc)))) if objective.fc > 0 else nw
+    return max(nw, int(round(8 * objective.fs / (2 * objective.fc)))) if objective.fc > 0 else nw
 
 
-def _long_run_covariance(scores: np.ndarray, lengths: list, lag: int) -> np.ndarray:
-    """Σ over series of Γ0 + Σ_{k=1..L} (1 − k/(L+1))·(Γk + Γkᵀ), Γk = Σ_t s_t s_{t+k}ᵀ
-    (Newey–West with Bartlett weights).  ``scores``: rows s_t = e_t·∂e_t/∂θ stacked test by
-    test with the channels interleaved as Objective.whitened stacks them; ``lengths``:
-    (samples, channels) of each test."""
-    S = np.zeros((scores.shape[1], scores.shape[1]))
-    i = 0
-    for n, nch in lengths:
-        block = scores[i:i + n * nch].reshape(n, nch, -1)
+def _residual_sandwich(J: np.ndarray, r: np.ndarray, lengths: list, lag: int, Ainv: np.ndarray,
+                       passes: int = 2) -> np.ndarray:
+    """M = JᵀΣJ (p×p) for residuals r = (I − H)·ε, H = J·A⁻¹·Jᵀ, ε stationary within a test.
+
+    Σ per test: Γ_k[c, d] = E ε_{t,c} ε_{t+k,d}, estimated as Γ̂_k = Σ_t r_{t,c} r_{t+k,d}/(n − k)
+    plus the projection correction Δ_k = [HΣ + ΣH − HΣH] summed along lag k /(n − k)
+    (E r rᵀ = (I − H)Σ(I − H)), with Σ the current estimate, ``passes`` times (a fixed-point
+    iteration; two passes are within 1 % of its limit), tapered by the Hann window
+    w_k = ½(1 + cos(πk/(L + 1))), k ≤ L.  ``J``, ``r``: rows stacked test by test with the
+    channels interleaved as Objective.whitened stacks them; ``lengths``: (samples, channels)
+    of each test; ``Ainv``: (JᵀJ)⁻¹.  Lag sums by FFT."""
+    p, i, tests = J.shape[1], 0, []
+    for n, nch in lengths:  # per test: J as (n, channels, p), r as (n, channels), L, window
+        L = min(lag, n - 1)
+        tests.append((slice(i, i + n * nch), n, nch, L, 0.5 * (1.0 + np.cos(np.pi * np.arange(L + 1) / (L + 1)))))
         i += n * nch
-        for c in range(nch):
-            x = block[:, c, :]
-            S += x.T @ x
-            for k in range(1, min(lag, n - 1) + 1):
-                G = x[:-k].T @ x[k:]
-                S += (1.0 - k / (lag + 1.0)) * (G + G.T)
-    return S
+    split = lambda X, t: X[t[0]].reshape(t[1], t[2], -1)
+    raw = [_lag_products(split(r[:, None], t)[..., 0], split(r[:, None], t)[..., 0], t[3])
+           / (t[1] - np.arange(t[3] + 1))[:, None, None] for t in tests]
+    gammas = raw
+    for _ in range(passes):
+        Q = np.zeros_like(J)  # Σ·J with the current windowed estimate
+        for t, G in zip(tests, gammas):
+            Q[t[0]] = _toeplitz_apply(G * t[4][:, None, None], split(J, t)).reshape(-1, p)
+        P, QA, R3 = J @ Ainv, Q @ Ainv, J @ (Ainv @ (J.T @ Q))
+        gammas = []
+        for t, G in zip(tests, raw):
+            Jg, Pg, Qg, QAg, R3g = (split(X, t) for X in (J, P, Q, QA, R3))
+            delta = _lag_traces(Pg, Qg, t[3]) + _lag_traces(QAg, Jg, t[3]) - _lag_traces(Pg, R3g, t[3])
+            gammas.append(G + delta / (t[1] - np.arange(t[3] + 1))[:, None, None])
+    M = np.zeros((p, p))
+    for t, G in zip(tests, gammas):
+        n, nch, L = t[1:4]
+        C = _lag_products(split(J, t).reshape(n, -1), split(J, t).reshape(n, -1), L).reshape(L + 1, nch, p, nch, p)
+        T = np.einsum("k,kcd,kcpdq->kpq", t[4], G, C)
+        M += T[0] + (T[1:] + T[1:].transpose(0, 2, 1)).sum(axis=0)
+    return M
+
+
+def _lag_products(X: np.ndarray, Y: np.ndarray, L: int) -> np.ndarray:
+    """out[k, i, j] = Σ_t X[t, i]·Y[t + k, j] for k = 0…L (X, Y: (n, ·)), by FFT."""
+    n = len(X)
+    m = 1 << int(math.ceil(math.log2(n + L + 1)))
+    Xf, Yf = np.fft.rfft(X, m, axis=0), np.fft.rfft(Y, m, axis=0)
+    return np.fft.irfft(np.conj(Xf)[:, :, None] * Yf[:, None, :], m, axis=0)[:L + 1]
+
+
+def _lag_traces(X: np.ndarray, Y: np.ndarray, L: int) -> np.ndarray:
+    """out[k, c, d] = Σ_t Σ_j X[t, c, j]·Y[t + k, d, j] (X, Y: (n, channels, j)), by FFT."""
+    n = len(X)
+    m = 1 << int(math.ceil(math.log2(n + L + 1)))
+    Xf, Yf = np.fft.rfft(X, m, axis=0), np.fft.rfft(Y, m, axis=0)
+    return np.fft.irfft(np.einsum("fcj,fdj->fcd", np.conj(Xf), Yf), m, axis=0)[:L + 1]
+
+
+def _toeplitz_apply(K: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """(Σ·X)_t = K_0·X_t + Σ_{k≥1} (K_k·X_{t+k} + K_kᵀ·X_{t−k}) for K: (L+1, c, c), X: (n, c, j);
+    the block-Toeplitz product by FFT (zero outside the record)."""
+    n, L = len(X), len(K) - 1
+    m = 1 << int(math.ceil(math.log2(n + 2 * L + 1)))
+    kern = np.zeros((m,) + K.shape[1:])
+    kern[:L + 1] = K  # Σ_m kern[m]·X_{t+m}: m ≥ 0 from K_k, m < 0 (wrapped) from K_kᵀ
+    kern[m - L:] = K[1:][::-1].transpose(0, 2, 1)
+    Kf, Xf = np.fft.fft(kern, axis=0), np.fft.fft(X, m, axis=0)
+    return np.fft.ifft(np.einsum("fcd,fdj->fcj", np.conj(Kf), Xf), axis=0)[:n].real
 
 
 def _weighted_residuals(objective: Objective, predictions: dict) -> np.ndarray:

@@ -1,0 +1,88 @@
+"""The identification's standard errors against the exact spread of a linear estimator.
+
+A linear model (release-like decaying oscillations, shared and per-test parameters, two
+channels) is fitted by exact least squares through drakeiso's own Objective (zero-phase
+low-pass, variance normalisation); the sensor noise is white, mixed across the two channels
+and low-passed by the objective, so its exact covariance — and the exact covariance
+G·Σ·Gᵀ of the estimate — is known in closed form.  The reported standard errors
+(drakeiso.identify.core.gauss_newton_errors) must match the exact spread on average."""
+from types import SimpleNamespace
+
+import numpy as np
+
+from drakeiso.identify.core import Objective, gauss_newton_errors, lowpass
+
+FS_HZ, FC_HZ, T_S = 100.0, 2.0, 10.0
+MIX = np.array([[1.0, 0.0], [0.6, 0.8]])  # channel noise = MIX @ (z1, z2): correlated channels
+NOISE = 0.05  # raw noise std, same units as the signals
+
+
+def _basis():
+    t = np.arange(int(T_S * FS_HZ) + 1) / FS_HZ
+    d = np.exp(-0.25 * t)
+    osc = [d * np.cos(2 * np.pi * 0.45 * t), d * np.sin(2 * np.pi * 0.45 * t),
+           d * np.cos(2 * np.pi * 0.9 * t), t * d * np.sin(2 * np.pi * 0.45 * t)]
+    # test -> (n, channels, parameters): four shared parameters, one amplitude per test
+    phi = {}
+    for g, name in enumerate(("a", "b")):
+        B = np.zeros((len(t), 2, 6))
+        for j, f in enumerate(osc):
+            B[:, 0, j], B[:, 1, j] = f, (0.5 + 0.3 * j) * f
+        B[:, 0, 4 + g] = B[:, 1, 4 + g] = np.exp(-(1.0 + g) * t) * (1 + g * t)
+        phi[name] = B
+    return phi
+
+
+class _Linear:
+    def __init__(self, phi):
+        self.phi = phi
+
+    def predict(self, v):
+        return {k: B @ v for k, B in self.phi.items()}
+
+    def predict_many(self, vs):
+        return [self.predict(v) for v in vs]
+
+
+def test_reported_standard_errors_match_the_exact_spread():
+    phi = _basis()
+    prob = _Linear(phi)
+    truth = np.array([1.0, 0.5, 0.3, 0.2, 0.8, 0.6])
+    params = [SimpleNamespace(lower=-5.0, upper=5.0) for _ in truth]
+    rng = np.random.default_rng(3)
+    ses, exact = [], None
+    for draw in range(200):
+        meas = {k: B @ truth + NOISE * rng.standard_normal((len(B), 2)) @ MIX.T for k, B in phi.items()}
+        ob = Objective(meas, FS_HZ, {k: ["x", "y"] for k in phi}, lowpass_hz=FC_HZ)
+        # exact least squares in the objective's whitening (linear: one Gauss–Newton step)
+        scale = {k: np.sqrt(ob.var[k]) for k in phi}
+        J = np.column_stack([ob.whitened({k: B[..., j] for k, B in phi.items()}, scale)
+                             + ob.whitened({k: np.zeros_like(B[..., 0]) for k, B in phi.items()}, scale) * -1
+                             for j in range(len(truth))])
+        e0 = ob.whitened(prob.predict(truth), scale)
+        G = np.linalg.solve(J.T @ J, J.T)
+        est = truth - G @ e0
+        ses.append(gauss_newton_errors(prob, est, params, ob))
+        if exact is None:  # cov of G·W·F·ε with ε = NOISE·MIX·z, F the (symmetric) zero-phase filter
+            cov, i = np.zeros((len(truth),) * 2), 0
+            for k, B in phi.items():
+                n = len(B)
+                Gk = G[:, i:i + 2 * n].reshape(len(truth), n, 2) / scale[k]
+                i += 2 * n
+                FG = lowpass(Gk.transpose(1, 0, 2), FS_HZ, FC_HZ)  # (n, p, channels)
+                U = NOISE * FG @ MIX  # (n, p, z)
+                cov += np.einsum("tpz,tqz->pq", U, U)
+            exact = np.sqrt(np.diag(cov))
+    ratio = np.sqrt(np.mean(np.square(ses), axis=0)) / exact  # RMS of the reported SEs
+    # measured: 0.975-0.994 (200 draws); without the projection correction 0.90-0.95
+    assert np.all(np.abs(ratio - 1.0) < 0.05), ratio
+
+
+def test_lowpass_does_not_amplify_the_noise_of_the_record_ends():
+    # scipy's default odd extension gives low-passed white noise 58x its median variance at
+    # the ends (2 Hz at 200 Hz); the objective's zero extension keeps it at or below the median
+    z = np.random.default_rng(0).standard_normal((2001, 400))
+    v = np.var(lowpass(z, 200.0, 2.0), axis=1)
+    med = np.median(v)
+    assert v[:20].max() < 1.1 * med and v[-20:].max() < 1.1 * med
+    assert 0.4 * med < v[0] < 0.65 * med  # half the filter's kernel is outside the record
