@@ -713,13 +713,17 @@ class _FPSGroundODE:
       penetration δ = −d_z, N = max(0, k_n·δ + c_n·δ̇) (no tension);
       force ON the structure at P_k: F = (−(N/R)·d_xy − f_k, N) (SDM: plane + spring N/R, no
       P-Δ moment), moment p_k × F on (rx, ry, rz);
-    * friction f_k: elastic–perfectly-plastic element (stick spring k_s, the regularisation;
-      no velocity regularisation, v_eps not used): e = d_xy − p, u_y = μN/k_s,
-      f = k_s·min(1, u_y/|e|)·e, flow ṗ = n·max(0, n·ḋ_xy − u̇_y) on |e| ≥ u_y, n = e/|e|,
-      u̇_y = μ·Ṅ/k_s with Ṅ = k_n·δ̇ + c_n·δ̈ (δ̈ from the accelerations, which do not
-      depend on ṗ: exact consistency).  drakeiso's stick element differs by its stick dashpot
-      c_s = 2·0.1·sqrt(k_s·W_i/g) (it damps the µm stick vibration) and by the stick stiffness
-      in parallel with N/R (k_s + N/R in stick, here k_s + N/R too since N/R acts on d);
+    * friction f_k: a slider in series with drakeiso's stick element, the spring k_s and
+      the dashpot c_s = 2·ζ_s·sqrt(k_s·W_i/g) in parallel (ζ_s = STICK_DAMPING_RATIO of
+      drakeiso.bearings.fps; no velocity regularisation, v_eps not used): e = d_xy − p,
+      trial force f* = k_s·e + c_s·ḋ_xy; stick (|f*| ≤ μN): f = f*, ṗ = 0; slip: f = μN·n,
+      n = f*/|f*|, and the slider flows at ṗ = n·(|f*| − μN)/c_s (from k_s·e + c_s·(ḋ − ṗ) =
+      μN·n with ṗ ∥ n).  Smooth in time: no events, unlike drakeiso's witness-detected
+      stick–slip switches.  With ``stick_damping=False`` (c_s = 0) the element is the
+      elastic–perfectly-plastic one: f = k_s·min(1, u_y/|e|)·e, u_y = μN/k_s, flow
+      ṗ = n·max(0, n·ḋ_xy − u̇_y) on |e| ≥ u_y, n = e/|e|, u̇_y = μ·Ṅ/k_s with
+      Ṅ = k_n·δ̇ + c_n·δ̈ (exact consistency).  The stick stiffness is in parallel with N/R
+      (k_s + N/R in stick) in both, as in drakeiso;
     * upper floor j (drakeiso.bearings.fps.SuperstructureTie, same reading): vertical tie
       Δ_j = z_j − (z_b − ry·d_x + rx·d_y), d = X_j + u_j − u_b (plan, m), force
       −(k_j·Δ_j + c_j·Δ̇_j)·∂Δ_j/∂q with k_j = m_j·ω², c_j = 2ζ·m_j·ω (ω = TIE_OMEGA_RAD_S,
@@ -729,10 +733,13 @@ class _FPSGroundODE:
 
     YIELD_TOL = 1e-9
 
-    def __init__(self, model, ground_time_s, ground_acc_m_s2):
-        from drakeiso.bearings.fps import TIE_DAMPING_RATIO, TIE_OMEGA_RAD_S
+    def __init__(self, model, ground_time_s, ground_acc_m_s2, stick_damping=True):
+        from drakeiso.bearings.fps import STICK_DAMPING_RATIO, TIE_DAMPING_RATIO, TIE_OMEGA_RAD_S
         self.model = model
         self.P, self.Wi = _fps_check(model)
+        self.stick_damping = stick_damping
+        self.cs = (2.0 * STICK_DAMPING_RATIO * np.sqrt(self.P[:, 4] * self.Wi / model.gravity_m_s2)
+                   if stick_damping else np.zeros(len(self.P)))  # stick dashpot, N·s/m
         self.g = model.gravity_m_s2
         self.tg, self.ag = _ground_interp(ground_time_s, ground_acc_m_s2)
         plan = list(model.dofs)
@@ -836,11 +843,11 @@ class _FPSGroundODE:
         d, dd = self.bearings(q, v)
         Ntr = -(kn * d[:, 2] + cn * dd[:, 2])
         N = np.maximum(Ntr, 0.0)
-        uy = mu * N / ks
-        e = d[:, :2] - p
-        en = np.sqrt(e[:, 0] ** 2 + e[:, 1] ** 2)
-        inv = 1.0 / np.maximum(en, 1e-300)
-        f = (ks * np.minimum(1.0, uy * inv))[:, None] * e
+        cap = mu * N  # μN, N
+        ft = ks[:, None] * (d[:, :2] - p) + self.cs[:, None] * dd[:, :2]  # trial force f*, N
+        fn = np.sqrt(ft[:, 0] ** 2 + ft[:, 1] ** 2)
+        nrm = ft / np.maximum(fn, 1e-300)[:, None]  # n
+        f = np.minimum(fn, cap)[:, None] * nrm
         F = np.empty((self.nb, 3))
         F[:, :2] = -(N / R)[:, None] * d[:, :2] - f
         F[:, 2] = N
@@ -871,7 +878,7 @@ class _FPSGroundODE:
                 np.subtract.at(tau, idx, Ft * J)
                 tau[self.ir[1]] -= tie["h"] * fs[ixj]  # M_y = −h·f_x (sink when absent)
                 tau[self.ir[0]] += tie["h"] * fs[iyj]  # M_x = +h·f_y
-        aux = dict(d=d, dd=dd, N=N, Ntr=Ntr, uy=uy, e=e, en=en, inv=inv, F=F)
+        aux = dict(d=d, dd=dd, N=N, Ntr=Ntr, cap=cap, fn=fn, n=nrm, F=F)
         return tau[:n], aux
 
     def rhs(self, t, y):
@@ -883,10 +890,13 @@ class _FPSGroundODE:
         ae = np.append(a, 0.0)
         dddz = ae[self.it[2]] + self.cz @ ae[self.ir]  # d̈_z (first order: no centripetal terms)
         Ndot = np.where(x["Ntr"] > 0.0, kn * (-x["dd"][:, 2]) + cn * (-dddz), 0.0)
-        e, en, inv, dd = x["e"], x["en"], x["inv"], x["dd"]
-        rate = (e[:, 0] * dd[:, 0] + e[:, 1] * dd[:, 1]) * inv - mu * Ndot / ks
-        lam = np.where((en >= x["uy"] * (1 - self.YIELD_TOL)) & (rate > 0) & (en > 0), rate * inv, 0.0)
-        return np.concatenate([y[n:2 * n], a, (lam[:, None] * e).ravel()])
+        fn, nrm, dd, cap = x["fn"], x["n"], x["dd"], x["cap"]
+        if self.stick_damping:  # slider flow ṗ = n·(|f*| − μN)/c_s
+            lam = np.maximum(fn - cap, 0.0) / self.cs
+        else:  # elastic–plastic consistency: ṗ = n·max(0, n·ḋ − u̇_y) on the yield surface
+            rate = nrm[:, 0] * dd[:, 0] + nrm[:, 1] * dd[:, 1] - mu * Ndot / ks
+            lam = np.where((fn >= cap * (1 - self.YIELD_TOL)) & (rate > 0) & (fn > 0), rate, 0.0)
+        return np.concatenate([y[n:2 * n], a, (lam[:, None] * nrm).ravel()])
 
     def equilibrium(self):
         """Initial state at rest: vertical equilibrium of z, rx, ry (base) and z_j (Newton on
@@ -938,7 +948,7 @@ class _FPSGroundODE:
 
 
 def scipy_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s, dt_out_s=0.005,
-                            rtol=1e-8, atol=1e-10, method="RK45") -> FPSPeerResult:
+                            rtol=1e-8, atol=1e-10, method="RK45", stick_damping=True) -> FPSPeerResult:
     """FPS building (SDM bearings) under a ground acceleration history, by solve_ivp.
 
     The equations are those of :class:`_FPSGroundODE` (drakeiso's SDM with its compliant
@@ -955,9 +965,11 @@ def scipy_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s, d
     ``ground_acc_m_s2`` (n, 1..3): a_x[, a_y[, a_z]] (m/s²) at ``ground_time_s`` (s),
     first-order hold as drakeiso's TrajectorySource.  Starts at rest in static equilibrium
     (penetration δ = W_i/k_n under each bearing).  atol is absolute on every state (m, rad,
-    m/s, rad/s, m); 1e-10 resolves the stick range μN/k_s = 3.7 µm of Example 2 to ~3e-5."""
+    m/s, rad/s, m); 1e-10 resolves the stick range μN/k_s = 3.7 µm of Example 2 to ~3e-5.
+    ``stick_damping``: drakeiso's stick dashpot in the friction element (default, the same
+    equations); False gives the dashpot-free elastic–perfectly-plastic element."""
     from scipy.integrate import solve_ivp
-    ode = _FPSGroundODE(model, ground_time_s, ground_acc_m_s2)
+    ode = _FPSGroundODE(model, ground_time_s, ground_acc_m_s2, stick_damping)
     n_out = int(np.floor(duration_s / dt_out_s + 1e-9)) + 1
     t_eval = np.arange(n_out) * dt_out_s
     t0 = time.perf_counter()
@@ -970,7 +982,9 @@ def scipy_fps_ground_motion(model, ground_time_s, ground_acc_m_s2, duration_s, d
     wall = time.perf_counter() - t0
     return FPSPeerResult(t_eval, fl, bd, Nh, V, wall,
                          {"method": method, "rtol": rtol, "atol": atol, "nfev": int(sol.nfev),
-                          "n_states": len(y0), "friction": "elastic-perfectly-plastic, k_s = stick stiffness",
+                          "n_states": len(y0),
+                          "friction": ("slider + stick spring k_s and dashpot c_s" if stick_damping
+                                       else "elastic-perfectly-plastic, k_s = stick stiffness"),
                           "rotations": "small (first order)"})
 
 

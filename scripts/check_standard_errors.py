@@ -10,8 +10,9 @@ does (error-controlled at the spec's ``final_accuracy``, else its fixed step).  
 noise model of scripts/make_solarino_dataset.py) are pushed through the same chain as the
 data: the channel combination (``channels: centre_of_mass``), the zero-phase low-pass, the
 skipped start, the whitening and one Gauss–Newton step δθ = −(JᵀJ)⁻¹Jᵀε.  The standard
-deviation of δθ over the draws is the estimator's spread under that noise model; printed
-and written next to the reported standard errors (same units as each parameter).
+deviation of δθ over the draws is the estimator's spread under that noise model; the same
+spread is also computed in closed form (δθ is linear in the noise: "exact_sd").  Printed and
+written next to the reported standard errors (same units as each parameter).
 """
 from __future__ import annotations
 
@@ -74,12 +75,32 @@ def main(argv=None):
             eps.append((-y / scale[t.name])[:, ob.w[t.name] > 0].ravel())
         draws.append(-G @ np.concatenate(eps))
     sd = np.std(draws, axis=0)
+    # the same spread in closed form: δθ = −G·ε is linear in the sensor noise, so
+    # cov = Σ_tests Σ_sensors σ_s²·(F·u_s)(F·u_s)ᵀ with u_s(t) = Σ_c G_(t,c)·comb_cs/scale_c and
+    # F the (symmetric) zero-phase low-pass; the skipped start has no weight
+    cov, i = np.zeros((len(vals),) * 2), 0
+    for t in pr.dataset.tests:
+        raw = pr._measured(t)
+        rms = np.sqrt(np.mean(raw ** 2, axis=0)) / np.sqrt(1.0 + a.noise ** 2)
+        comb = pr._combination(t)
+        C = np.eye(raw.shape[1]) if comb is None else np.asarray(comb[1], float)  # channels × sensors
+        used = np.flatnonzero(ob.w[t.name] > 0)
+        n_fit = pr.n_fit[t.name]
+        m = (n_fit - ob.start) * len(used)
+        Gt = np.zeros((len(vals), n_fit, len(used)))
+        Gt[:, ob.start:, :] = G[:, i:i + m].reshape(len(vals), -1, len(used)) / scale[t.name][used]
+        i += m
+        U = lowpass((Gt @ C[used]).transpose(1, 0, 2), ob.fs, ob.fc) * (a.noise * rms)  # (n, p, sensors)
+        cov += np.einsum("tps,tqs->pq", U, U)
+    exact = np.sqrt(np.diag(cov))
     rows = {}
-    for p, v, s in zip(pr.params, vals, sd):
+    for p, v, s, x in zip(pr.params, vals, sd, exact):
         rep = res["standard_errors"][p.name]
         rows[p.name] = {"estimate": float(v), "reported_se": rep, "monte_carlo_sd": float(s),
+                        "exact_sd": float(x), "ratio_exact_sd_to_reported": float(x / rep) if rep > 0 else float("inf"),
                         "ratio_sd_to_reported": float(s / rep) if rep > 0 else float("inf")}
-        print(f"{p.name:12s} reported SE {rep:.3e}   Monte-Carlo SD {s:.3e}   ratio {s / rep:.2f}")
+        print(f"{p.name:12s} reported SE {rep:.3e}   Monte-Carlo SD {s:.3e} (ratio {s / rep:.2f})   "
+              f"exact SD {x:.3e} (ratio {x / rep:.2f})")
     a.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(a.out, {"noise": a.noise, "draws": a.draws, "seed": a.seed, "parameters": rows})
     print(a.out)

@@ -7,7 +7,7 @@ import pytest
 
 from drakeiso.diagnose.core import _block_z
 from drakeiso.diagnose.ladder import Context, baseline
-from drakeiso.diagnose.problem import Fitter, noise_sigma
+from drakeiso.diagnose.problem import FitPool, Fitter, noise_sigma
 from drakeiso.diagnose.synth import draw_case, write_case
 from drakeiso.diagnose.core import load_inputs
 
@@ -39,12 +39,32 @@ def small_fitter(tmp_path_factory):
     spec, _, ds = load_inputs(model, data)
     ctx = Context.of(spec, ds, model)
     rung = baseline(spec, ctx)
-    return case, Fitter(rung, model, ds, 0.005), rung
+    return case, Fitter(rung, model, ds, 0.005), rung, (model, ds)
+
+
+def test_pool_batches_equal_the_serial_batch(small_fitter):
+    """FitPool splits a batch over two processes: each candidate's prediction is the one
+    of the serial batch (fixed step), for the whole dataset and for a subset of its tests."""
+    import dataclasses as dc
+    _, f, rung, (model, ds) = small_fitter
+    x = np.array([p.to_unit(v) for p, v in zip(rung.params, rung.values)])
+    xs = [np.clip(x + d, 0, 1) for d in (0.0, 0.01, -0.02, 0.03, 0.05)]
+    serial, _ = f.predict_units(xs)
+    sub = Fitter(rung, model, dc.replace(ds, tests=ds.tests[1:]), 0.005)
+    serial_sub, _ = sub.predict_units(xs[:3])
+    with FitPool(2, model, ds):
+        pooled, _ = f.predict_units(xs)
+        pooled_sub, _ = sub.predict_units(xs[:3])
+    for a, b in zip(serial + serial_sub, pooled + pooled_sub):
+        assert a.keys() == b.keys()
+        for k in a:
+            assert np.allclose(a[k], b[k], rtol=0, atol=1e-12 * np.max(np.abs(a[k]))), k
+    assert FitPool.active is None
 
 
 def test_grouped_jacobian_equals_column_by_column_differences(small_fitter):
     """Per-test u0 share one perturbed candidate; the columns must equal separate runs."""
-    _, f, rung = small_fitter
+    _, f, rung, _ = small_fitter
     x = np.array([p.to_unit(v) for p, v in zip(rung.params, rung.values)])
     (pred0,), (v0,) = f.predict_units([x])
     J = f.jacobian(x, pred0)
@@ -60,7 +80,7 @@ def test_grouped_jacobian_equals_column_by_column_differences(small_fitter):
 
 def test_orientation_correction_reads_the_perpendicular_direction(small_fitter):
     """ŷ = cos φ·a_d + sin φ·a_d⊥: φ = π flips the channel, φ = π/2 reads the shadow."""
-    _, f, rung = small_fitter
+    _, f, rung, _ = small_fitter
     x = np.array([p.to_unit(v) for p, v in zip(rung.params, rung.values)])
     (pred,), _ = f.predict_units([x])
     k = f.res.tests[0]

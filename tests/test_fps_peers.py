@@ -7,8 +7,8 @@ its fixed-step RK3 configuration (h = 2 ms, ω_max·h = 1.02 for the FPS normal/
 scripts/bench_simulate.py case c) so the test stays short.  Compared: NRMSE = RMS(a − b)/RMS(b)
 of the roof and slab x displacements, the four isolators' x displacements and (scipy only)
 the base shear V_x low-passed at 20 Hz (the raw shear carries the µm stick vibration at
-~80 Hz, damped in drakeiso by its stick dashpot and undamped in the peers' elastic–plastic
-friction elements); limit 1 %.
+~80 Hz, damped by the stick dashpot in drakeiso and in the scipy peer, undamped in
+OpenSees's element); limit 1 %.
 Skipped without ../shared/ground_motions/RSN1044_NORTHR_NWH360.AT2; the OpenSees test also
 without openseespy.
 """

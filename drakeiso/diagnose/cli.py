@@ -3,6 +3,7 @@ what fixes it (drakeiso.diagnose.core)."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 
@@ -23,7 +24,8 @@ def diagnose(model_path, dataset_path, out_dir, options=None, quiet=False, plots
 def cmd_diagnose(args) -> int:
     from drakeiso.diagnose.core import DiagnoseOptions
 
-    opts = DiagnoseOptions(max_rounds=args.max_rounds, max_candidates=args.max_candidates, step_s=args.step)
+    opts = DiagnoseOptions(max_rounds=args.max_rounds, max_candidates=args.max_candidates, step_s=args.step,
+                           workers=args.workers)
     diag = diagnose(args.model, args.dataset, args.out, opts, quiet=args.quiet)
     acc = [f for f in diag.findings if f.accepted]
     print(json.dumps({"principal_effect": diag.principal,
@@ -41,5 +43,8 @@ def register(sub):
     p.add_argument("--max-rounds", type=int, default=3, help="forward-selection rounds (default 3)")
     p.add_argument("--max-candidates", type=int, default=3, help="extensions fitted per round (default 3)")
     p.add_argument("--step", type=float, default=0.005, help="fixed integration step of the fits, s")
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                   help="processes simulating the candidates of each batch (default: all cores; "
+                        "the result does not depend on it)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_diagnose)

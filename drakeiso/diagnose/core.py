@@ -39,7 +39,7 @@ import numpy as np
 from drakeiso.diagnose.evidence import evidence
 from drakeiso.diagnose.ladder import EXTENSIONS, Context, baseline
 from drakeiso.bearings.fps import fps_fastest_mode_rad_s
-from drakeiso.diagnose.problem import ORIENTATION, Fitter, apply_paths, held_out_residuals
+from drakeiso.diagnose.problem import ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
 from drakeiso.errors import InputError
 from drakeiso.io.atomic import atomic_write_bytes
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
@@ -67,6 +67,9 @@ class DiagnoseOptions:
     also fits the fixed-step integration error of the stick phase (a Coulomb truth fitted
     with μ(v) gained 3.4 % through v_ref at its bound; a μ(v) truth gains 31 %)."""
     block_s: float = 1.0
+    workers: int = 1
+    """Processes that simulate each batch of candidates (drakeiso.diagnose.problem.FitPool);
+    the result does not depend on it (fixed step)."""
     white_excess: float = 0.07
     """Residual excess over the noise power (-) below which nothing is left to explain: an
     extension that removed all of it would gain at most 1 − 1/√(1 + excess) < ``min_gain``."""
@@ -214,7 +217,8 @@ class Diagnoser:
     # -- pieces ---------------------------------------------------------------------------
     def _key(self, tag, rung, starts, search=0):
         h = hashlib.sha256(self.input_hash.encode())
-        h.update(repr((tag, dc.asdict(self.o), rung.spec, search, [dc.astuple(p) for p in rung.params],
+        opts = {k: v for k, v in dc.asdict(self.o).items() if k != "workers"}  # no effect on results
+        h.update(repr((tag, opts, rung.spec, search, [dc.astuple(p) for p in rung.params],
                        [np.round(np.asarray(s, float), 12).tolist() for s in (starts or [rung.values])])).encode())
         return h.hexdigest()[:24]
 
@@ -293,6 +297,10 @@ class Diagnoser:
         t0 = time.time()
         self.model_path = Path(model_path)
         self.file_spec, self.file_model, self.ds = load_inputs(model_path, dataset_path)
+        with FitPool(self.o.workers, self.model_path, self.ds):
+            return self._fit_all(model_path, dataset_path, t0)
+
+    def _fit_all(self, model_path, dataset_path, t0) -> Diagnosis:
         h = hashlib.sha256(Path(model_path).read_bytes() + Path(dataset_path).read_bytes())
         for t in self.ds.tests:
             h.update(np.ascontiguousarray(t.accelerations_m_s2).tobytes())

@@ -16,12 +16,22 @@ with ŷ_c the prediction read along the channel's corrected direction (``orienta
 plan) and the mean removed because a constant accelerometer offset is a nuisance (fitted
 in closed form).  The fit is Levenberg–Marquardt in the unit cube of the parameters
 (bounds by clipping), with the trial steps of three damping values evaluated in one batch.
+
+Parallel batches (:class:`FitPool`): inside ``with FitPool(workers, model_path, dataset)``
+every Fitter splits each batch of two or more candidates over the worker processes (each
+keeps the FitProblems of the rungs it has seen); the step is fixed, so a candidate's
+prediction does not depend on the batch it is simulated in.
 """
 from __future__ import annotations
 
 import copy
 import dataclasses as dc
+import hashlib
 import math
+import multiprocessing as mp
+import pickle
+from collections import OrderedDict
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -210,6 +220,74 @@ class FitResult:
     predictions: dict  # test -> (n, nc+shadows) raw predictions at the optimum
 
 
+def _predict_robust(problem, values_list):
+    """problem.predict_many, or one by one (None for a failed candidate) when a wild
+    candidate broke the batch (NaN, singular start)."""
+    try:
+        return problem.predict_many(values_list)
+    except NUMERICAL_FAILURES:
+        out = []
+        for v in values_list:
+            try:
+                out.append(problem.predict_many([v])[0])
+            except NUMERICAL_FAILURES:
+                out.append(None)
+        return out
+
+
+_WORKER = {}
+_FIT_PROBLEMS_KEPT = 6  # FitProblems a worker keeps (a diagnosis fits a few rungs at a time)
+
+
+def _init_pool_worker(model_path, dataset):
+    _WORKER.update(model_path=model_path, dataset=dataset, problems=OrderedDict())
+
+
+def _pool_predict(rung, test_names, step_s, values_list):
+    key = hashlib.sha1(pickle.dumps((rung.spec, rung.params, test_names, step_s))).hexdigest()
+    cache = _WORKER["problems"]
+    if key not in cache:
+        ds = _WORKER["dataset"]
+        ds = dc.replace(ds, tests=[t for t in ds.tests if t.name in test_names])
+        cache[key] = FitProblem(rung, _WORKER["model_path"], ds, step_s)
+        while len(cache) > _FIT_PROBLEMS_KEPT:
+            cache.popitem(last=False)
+    cache.move_to_end(key)
+    return _predict_robust(cache[key], values_list)
+
+
+class FitPool:
+    """``with FitPool(workers, model_path, dataset):`` every Fitter created meanwhile (on
+    ``dataset`` or a subset of its tests) splits its batches over ``workers`` processes
+    (spawned once; workers ≤ 1: no pool)."""
+
+    active = None
+
+    def __init__(self, workers: int, model_path, dataset):
+        self.workers, self.model_path, self.dataset = max(1, int(workers)), Path(model_path), dataset
+        self.pool = None
+
+    def __enter__(self):
+        if self.workers > 1:
+            self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
+                                            initializer=_init_pool_worker, initargs=(self.model_path, self.dataset))
+            FitPool.active = self
+        return self
+
+    def __exit__(self, *exc):
+        if self.pool is not None:
+            FitPool.active = None
+            self.pool.shutdown(cancel_futures=True)
+
+    def predict(self, rung, test_names, step_s, values_list):
+        chunks = [values_list[i::self.workers] for i in range(self.workers)]
+        futures = [self.pool.submit(_pool_predict, rung, test_names, step_s, c) for c in chunks if c]
+        out = [None] * len(values_list)
+        for w, f in enumerate(futures):
+            out[w::self.workers] = f.result()
+        return out
+
+
 class Fitter:
     """Levenberg–Marquardt fit of a rung (module docstring); one Drake batch per Jacobian."""
 
@@ -246,15 +324,13 @@ class Fitter:
             ok.append(i)
         out = [None] * len(xs)
         if ok:
-            try:
-                preds = self.problem.predict_many([vals[i] for i in ok])
-            except NUMERICAL_FAILURES:  # a wild candidate broke the batch (NaN, singular start): one by one
-                preds = []
-                for i in ok:
-                    try:
-                        preds.append(self.problem.predict_many([vals[i]])[0])
-                    except NUMERICAL_FAILURES:
-                        preds.append(None)
+            batch = [vals[i] for i in ok]
+            pool = FitPool.active
+            if pool is not None and len(batch) > 1 and Path(self.problem.model_path) == pool.model_path:
+                names = tuple(t.name for t in self.problem.dataset.tests)
+                preds = pool.predict(self.rung, names, self.problem.opts.step_s, batch)
+            else:
+                preds = _predict_robust(self.problem, batch)
             self.simulations += len(ok) * len(self.res.tests)
             for i, p in zip(ok, preds):
                 out[i] = p
