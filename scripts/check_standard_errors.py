@@ -76,8 +76,8 @@ def main(argv=None):
         draws.append(-G @ np.concatenate(eps))
     sd = np.std(draws, axis=0)
     # the same spread in closed form: δθ = −G·ε is linear in the sensor noise, so
-    # cov = Σ_tests Σ_sensors σ_s²·(F·u_s)(F·u_s)ᵀ with u_s(t) = Σ_c G_(t,c)·comb_cs/scale_c and
-    # F the (symmetric) zero-phase low-pass; the skipped start has no weight
+    # cov = Σ_tests Σ_sensors σ_s²·(Fᵀ·u_s)(Fᵀ·u_s)ᵀ with u_s(t) = Σ_c G_(t,c)·comb_cs/scale_c and
+    # F the objective's low-pass and skipped start as a matrix (Objective.filter_matrix)
     cov, i = np.zeros((len(vals),) * 2), 0
     for t in pr.dataset.tests:
         raw = pr._measured(t)
@@ -87,10 +87,9 @@ def main(argv=None):
         used = np.flatnonzero(ob.w[t.name] > 0)
         n_fit = pr.n_fit[t.name]
         m = (n_fit - ob.start) * len(used)
-        Gt = np.zeros((len(vals), n_fit, len(used)))
-        Gt[:, ob.start:, :] = G[:, i:i + m].reshape(len(vals), -1, len(used)) / scale[t.name][used]
+        Gt = G[:, i:i + m].reshape(len(vals), -1, len(used)) / scale[t.name][used]  # (p, n_fit − start, channels)
         i += m
-        U = lowpass((Gt @ C[used]).transpose(1, 0, 2), ob.fs, ob.fc) * (a.noise * rms)  # (n, p, sensors)
+        U = np.einsum("ft,pfc,cs->tps", ob.filter_matrix(t.name), Gt, C[used]) * (a.noise * rms)  # (n, p, sensors)
         cov += np.einsum("tps,tqs->pq", U, U)
     exact = np.sqrt(np.diag(cov))
     rows = {}

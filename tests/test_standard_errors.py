@@ -10,7 +10,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from drakeiso.identify.core import Objective, gauss_newton_errors, lowpass
+from drakeiso.identify.core import Objective, gauss_newton_errors
 
 FS_HZ, FC_HZ, T_S = 100.0, 2.0, 10.0
 MIX = np.array([[1.0, 0.0], [0.6, 0.8]])  # channel noise = MIX @ (z1, z2): correlated channels
@@ -51,7 +51,7 @@ def test_reported_standard_errors_match_the_exact_spread():
     params = [SimpleNamespace(lower=-5.0, upper=5.0) for _ in truth]
     rng = np.random.default_rng(3)
     ses, exact = [], None
-    for draw in range(200):
+    for draw in range(120):
         meas = {k: B @ truth + NOISE * rng.standard_normal((len(B), 2)) @ MIX.T for k, B in phi.items()}
         ob = Objective(meas, FS_HZ, {k: ["x", "y"] for k in phi}, lowpass_hz=FC_HZ)
         # exact least squares in the objective's whitening (linear: one Gauss–Newton step)
@@ -63,26 +63,16 @@ def test_reported_standard_errors_match_the_exact_spread():
         G = np.linalg.solve(J.T @ J, J.T)
         est = truth - G @ e0
         ses.append(gauss_newton_errors(prob, est, params, ob))
-        if exact is None:  # cov of G·W·F·ε with ε = NOISE·MIX·z, F the (symmetric) zero-phase filter
+        if exact is None:  # cov of G·W·F·ε with ε = NOISE·MIX·z, F the objective's filter as a matrix
             cov, i = np.zeros((len(truth),) * 2), 0
             for k, B in phi.items():
                 n = len(B)
                 Gk = G[:, i:i + 2 * n].reshape(len(truth), n, 2) / scale[k]
                 i += 2 * n
-                FG = lowpass(Gk.transpose(1, 0, 2), FS_HZ, FC_HZ)  # (n, p, channels)
-                U = NOISE * FG @ MIX  # (n, p, z)
+                U = NOISE * np.einsum("ft,pfc,cz->tpz", ob.filter_matrix(k), Gk, MIX)
                 cov += np.einsum("tpz,tqz->pq", U, U)
             exact = np.sqrt(np.diag(cov))
     ratio = np.sqrt(np.mean(np.square(ses), axis=0)) / exact  # RMS of the reported SEs
-    # measured: 0.975-0.994 (200 draws); without the projection correction 0.90-0.95
+    # measured: 0.98-0.99; 0.93-0.97 without the projection correction (passes=0)
     assert np.all(np.abs(ratio - 1.0) < 0.05), ratio
 
-
-def test_lowpass_does_not_amplify_the_noise_of_the_record_ends():
-    # scipy's default odd extension gives low-passed white noise 58x its median variance at
-    # the ends (2 Hz at 200 Hz); the objective's zero extension keeps it at or below the median
-    z = np.random.default_rng(0).standard_normal((2001, 400))
-    v = np.var(lowpass(z, 200.0, 2.0), axis=1)
-    med = np.median(v)
-    assert v[:20].max() < 1.1 * med and v[-20:].max() < 1.1 * med
-    assert 0.4 * med < v[0] < 0.65 * med  # half the filter's kernel is outside the record

@@ -22,17 +22,22 @@ refines on each longer window in turn (IdentifyOptions.window_schedule_s).
 
 Standard errors: Gauss–Newton sandwich at the optimum, cov = A⁻¹·M·A⁻¹ with A = JᵀJ, J the
 Jacobian of the residuals e weighted as the objective weights them (forward differences,
-all steps simulated in one batch), and M = JᵀΣJ with Σ the residuals' covariance, read as
-stationary within each test (:func:`_residual_sandwich`): its auto- and cross-channel
-covariances at lags 0…L are estimated from the residuals, corrected to first order for
-the fit's own projection (the fit absorbs the noise where J lives, so raw residual
-covariances are too small there), and tapered by a Hann window of L = :func:`hac_lag`.
-The residuals are correlated in time — by the low-pass, and by any systematic misfit —
-and M counts that instead of assuming independent samples.  Checked against the exact
-spread of the estimator under white sensor noise (scripts/check_standard_errors.py, 300
-draws): unbiased within 1–5 % for the 11 stage-1 parameters, where the Newey–West
-covariance of the scores used before was 17–24 % low (the scores sum to zero at the
-optimum).  Channels of weight 0 are left out.
+all steps simulated in one batch).  The filtered residuals are far from stationary (the
+zero-phase filter's odd extension gives the end samples up to 58× the noise variance), so
+M is built from the UNFILTERED residuals ρ, read as stationary within each test, and the
+filter applied exactly: M = Σ_tests Kᵀ·Σ_ρ·K with K = Fᵀ·J, F the low-pass and skipped start
+as a matrix (Objective.filter_matrix).  Σ_ρ's auto- and cross-channel covariances at lags
+up to L = :func:`hac_lag` are estimated from ρ, corrected for the fit's own projection
+(ρ = (I − U·A⁻¹·Kᵀ)·ε, U the Jacobian of ρ: the fit absorbs the noise where J lives) and
+Hann-tapered (:func:`_residual_sandwich`).  They count the residuals' correlation in time —
+by any systematic misfit as well as by the noise — instead of assuming independent samples.
+Checked against the exact covariance of a linear estimator (tests/test_standard_errors.py:
+0.98–0.99) and of the stage-1 estimator under white sensor noise
+(scripts/check_standard_errors.py: 1.2–2.6× conservative there, because the raw residual
+also carries the model's stick–slip misfit at 5–20 Hz, 80–140× the noise's power density,
+which the sandwich counts as noise; a guard-band low-pass of ρ at 2–8·f_lp removed that but
+biased the linear check low, 0.75–0.94, through the record ends, and was not adopted).
+Channels of weight 0 are left out.
 """
 from __future__ import annotations
 
@@ -53,23 +58,17 @@ from drakeiso.io.atomic import atomic_write_bytes, atomic_write_json
 
 
 def lowpass(y: np.ndarray, fs_hz: float, fc_hz: float) -> np.ndarray:
-    """Zero-phase 4th-order Butterworth low-pass along axis 0 (fc_hz ≤ 0: unchanged).
-
-    The record is extended by zeros, 4/fc_hz seconds on each side, before filtering (the
-    structure is at rest before a release; beyond the end the data and the prediction are
-    both extended the same way, so their difference is unaffected).  Reading: scipy's
-    default odd extension, 2·y[0] − y[k], weights the noise of the first and last samples
-    so that low-passed white noise has 58× its median variance at the ends (measured at
-    2 Hz / 200 Hz); those samples then dominate the estimate of the initial displacement and
-    the standard errors, which assume stationary residuals, come out too small.  With the
-    zero extension the ends carry at most the median variance (½ at the ends)."""
+    """Zero-phase 4th-order Butterworth low-pass along axis 0 (fc_hz ≤ 0: unchanged); scipy's
+    default odd extension of the record.  Reading: that extension weights the first and last
+    samples' noise (low-passed white noise has 58× its median variance there, measured at
+    2 Hz / 200 Hz), so the objective leans on the first samples after the release — where, on
+    the centre-of-mass channels, the rigid model is exact by momentum balance; a zero
+    extension (tried in session 6) left the u0–f2 valley open on flexible data (f2 −41 %).
+    The standard errors use this filter exactly (:func:`gauss_newton_errors`)."""
     if fc_hz <= 0 or fc_hz >= 0.5 * fs_hz:
         return y
     sos = scipy.signal.butter(4, fc_hz, fs=fs_hz, output="sos")
-    y = np.asarray(y, float)
-    pad = int(math.ceil(4.0 * fs_hz / fc_hz))
-    z = np.zeros((pad,) + y.shape[1:])
-    return scipy.signal.sosfiltfilt(sos, np.concatenate([z, y, z]), axis=0, padlen=0)[pad:pad + len(y)]
+    return scipy.signal.sosfiltfilt(sos, y, axis=0)
 
 
 @dc.dataclass
@@ -87,7 +86,8 @@ class Objective:
                  weights=None):
         self.fs, self.fc = fs_hz, lowpass_hz
         self.start = int(round(skip_s * fs_hz))
-        self.meas = {k: lowpass(np.asarray(v, float), fs_hz, lowpass_hz)[self.start:] for k, v in measured.items()}
+        self.raw = {k: np.asarray(v, float) for k, v in measured.items()}
+        self.meas = {k: lowpass(v, fs_hz, lowpass_hz)[self.start:] for k, v in self.raw.items()}
         self.names = channel_names
         w = weights or {}
         self.w = {k: np.array([w.get(c, 1.0) for c in channel_names[k]]) for k in measured}
@@ -99,6 +99,20 @@ class Objective:
         if len(p) < n:  # a failed or short run: pad with its last value
             p = np.vstack([p, np.repeat(p[-1:], n - len(p), 0)])
         return lowpass(p, self.fs, self.fc)[self.start:] - self.meas[test]
+
+    def raw_residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
+        """Unfiltered residuals over the whole record (the skipped start included)."""
+        n = len(self.raw[test])
+        p = np.asarray(predicted, float)[:n]
+        if len(p) < n:
+            p = np.vstack([p, np.repeat(p[-1:], n - len(p), 0)])
+        return p - self.raw[test]
+
+    def filter_matrix(self, test: str) -> np.ndarray:
+        """F with residuals(test, p) = F·raw_residuals(test, p): the low-pass and the skipped
+        start as a matrix (n_fit × n_raw), from the filter's response to unit impulses."""
+        n = len(self.raw[test])
+        return lowpass(np.eye(n), self.fs, self.fc)[self.start:]
 
     def fit(self, predictions: dict) -> Fit:
         J, nr = 0.0, {}
@@ -296,13 +310,31 @@ def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objectiv
         steps.append(v)
     many = getattr(problem, "predict_many", None)  # one batched simulation when available
     preds = many(steps) if many is not None else [problem.predict(v) for v in steps]
+    def raw(pred):  # unfiltered residuals, whitened and stacked as Objective.whitened stacks them
+        return np.concatenate([(objective.raw_residuals(k, p) / scale[k])[:, objective.w[k] > 0].ravel()
+                               for k, p in pred.items()])
+
+    rho = raw(base)
+    U = np.zeros((len(rho), len(values)))  # the Jacobian of the unfiltered residuals
     for j, (v, pr) in enumerate(zip(steps, preds)):
         J[:, j] = (objective.whitened(pr, scale) - e0) / (v[j] - values[j])
+        U[:, j] = (raw(pr) - rho) / (v[j] - values[j])
     try:
         Ainv = np.linalg.pinv(J.T @ J)
     except np.linalg.LinAlgError:
         return np.full(len(values), np.nan)
-    cov = Ainv @ _residual_sandwich(J, e0, objective.series_lengths(base), hac_lag(objective), Ainv) @ Ainv
+    # the meat from the UNFILTERED residuals ρ = (I − U·A⁻¹·Kᵀ)·ε, which are close to
+    # stationary (sensor noise, misfit), carried through the exact filter F (K = FᵀJ):
+    # M = Σ_tests Kᵀ·Σ_raw·K
+    K, lengths, i = [], [], 0
+    for k in base:  # in the order Objective.whitened stacks them
+        n_f, nch = len(objective.meas[k]), int(np.sum(objective.w[k] > 0))
+        F = objective.filter_matrix(k)
+        K.append(np.einsum("ft,fcp->tcp", F, J[i:i + n_f * nch].reshape(n_f, nch, -1)).reshape(-1, J.shape[1]))
+        i += n_f * nch
+        lengths.append((F.shape[1], nch))
+    M = _residual_sandwich(np.vstack(K), rho, lengths, hac_lag(objective), Ainv, U=U)
+    cov = Ainv @ M @ Ainv
     return np.sqrt(np.clip(np.diag(cov), 0, None))
 
 
@@ -316,16 +348,19 @@ def hac_lag(objective: Objective) -> int:
 
 
 def _residual_sandwich(J: np.ndarray, r: np.ndarray, lengths: list, lag: int, Ainv: np.ndarray,
-                       passes: int = 2) -> np.ndarray:
-    """M = JᵀΣJ (p×p) for residuals r = (I − H)·ε, H = J·A⁻¹·Jᵀ, ε stationary within a test.
+                       passes: int = 2, U: np.ndarray | None = None) -> np.ndarray:
+    """M = JᵀΣJ (p×p) for residuals r = (I − H)·ε, H = U·A⁻¹·Jᵀ (U = J by default), ε
+    stationary within a test.
 
     Σ per test: Γ_k[c, d] = E ε_{t,c} ε_{t+k,d}, estimated as Γ̂_k = Σ_t r_{t,c} r_{t+k,d}/(n − k)
-    plus the projection correction Δ_k = [HΣ + ΣH − HΣH] summed along lag k /(n − k)
-    (E r rᵀ = (I − H)Σ(I − H)), with Σ the current estimate, ``passes`` times (a fixed-point
-    iteration; two passes are within 1 % of its limit), tapered by the Hann window
-    w_k = ½(1 + cos(πk/(L + 1))), k ≤ L.  ``J``, ``r``: rows stacked test by test with the
-    channels interleaved as Objective.whitened stacks them; ``lengths``: (samples, channels)
-    of each test; ``Ainv``: (JᵀJ)⁻¹.  Lag sums by FFT."""
+    plus the projection correction Δ_k = [HΣ + ΣHᵀ − HΣHᵀ] summed along lag k /(n − k)
+    (E r rᵀ = (I − H)Σ(I − H)ᵀ: the fit absorbs the noise where J lives), with Σ the current
+    estimate, ``passes`` times (a fixed-point iteration; two passes are within 1 % of its
+    limit), tapered by the Hann window w_k = ½(1 + cos(πk/(L + 1))), k ≤ L.  ``J``, ``U``, ``r``:
+    rows stacked test by test with the channels interleaved as Objective.whitened stacks
+    them; ``lengths``: (samples, channels) of each test; ``Ainv``: the fit's (JᵀJ)⁻¹.  Lag
+    sums by FFT."""
+    U = J if U is None else U
     p, i, tests = J.shape[1], 0, []
     for n, nch in lengths:  # per test: J as (n, channels, p), r as (n, channels), L, window
         L = min(lag, n - 1)
@@ -339,11 +374,12 @@ def _residual_sandwich(J: np.ndarray, r: np.ndarray, lengths: list, lag: int, Ai
         Q = np.zeros_like(J)  # Σ·J with the current windowed estimate
         for t, G in zip(tests, gammas):
             Q[t[0]] = _toeplitz_apply(G * t[4][:, None, None], split(J, t)).reshape(-1, p)
-        P, QA, R3 = J @ Ainv, Q @ Ainv, J @ (Ainv @ (J.T @ Q))
+        P, QA = U @ Ainv, Q @ Ainv
+        PM = P @ (J.T @ Q)  # HΣHᵀ = P·(JᵀΣJ)·Pᵀ
         gammas = []
         for t, G in zip(tests, raw):
-            Jg, Pg, Qg, QAg, R3g = (split(X, t) for X in (J, P, Q, QA, R3))
-            delta = _lag_traces(Pg, Qg, t[3]) + _lag_traces(QAg, Jg, t[3]) - _lag_traces(Pg, R3g, t[3])
+            Ug, Pg, Qg, QAg, PMg = (split(X, t) for X in (U, P, Q, QA, PM))
+            delta = _lag_traces(Pg, Qg, t[3]) + _lag_traces(QAg, Ug, t[3]) - _lag_traces(Pg, PMg, t[3])
             gammas.append(G + delta / (t[1] - np.arange(t[3] + 1))[:, None, None])
     M = np.zeros((p, p))
     for t, G in zip(tests, gammas):
