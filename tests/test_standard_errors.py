@@ -76,3 +76,16 @@ def test_reported_standard_errors_match_the_exact_spread():
     # measured: 0.98-0.99; 0.93-0.97 without the projection correction (passes=0)
     assert np.all(np.abs(ratio - 1.0) < 0.05), ratio
 
+
+
+def test_filter_matrix_reproduces_the_objective_filter():
+    """F·(raw residual) is the objective's filtered residual (low-pass and skipped start),
+    and the blockwise Fᵀ·X equals the full matrix's."""
+    rng = np.random.default_rng(0)
+    meas = {"a": rng.standard_normal((700, 2))}
+    ob = Objective(meas, 200.0, {"a": ["x", "y"]}, lowpass_hz=2.0, skip_s=0.1)
+    r = rng.standard_normal((700, 2))
+    F = ob.filter_matrix("a")
+    assert np.allclose(F @ r, ob.residuals("a", meas["a"] + r), rtol=0, atol=1e-12)
+    X = rng.standard_normal((len(ob.meas["a"]), 5))
+    assert np.allclose(ob.filter_transpose("a", X, block=64), F.T @ X, rtol=0, atol=1e-12)

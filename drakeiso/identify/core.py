@@ -108,11 +108,21 @@ class Objective:
             p = np.vstack([p, np.repeat(p[-1:], n - len(p), 0)])
         return p - self.raw[test]
 
-    def filter_matrix(self, test: str) -> np.ndarray:
-        """F with residuals(test, p) = F·raw_residuals(test, p): the low-pass and the skipped
-        start as a matrix (n_fit × n_raw), from the filter's response to unit impulses."""
+    def filter_matrix(self, test: str, columns: slice = slice(None)) -> np.ndarray:
+        """F (n_fit × n_raw, or the given columns) with residuals(test, p) =
+        F·raw_residuals(test, p): the low-pass and the skipped start as a matrix, from the
+        filter's responses to unit impulses."""
         n = len(self.raw[test])
-        return lowpass(np.eye(n), self.fs, self.fc)[self.start:]
+        cols = np.arange(n)[columns]
+        E = np.zeros((n, len(cols)))
+        E[cols, np.arange(len(cols))] = 1.0
+        return lowpass(E, self.fs, self.fc)[self.start:]
+
+    def filter_transpose(self, test: str, X: np.ndarray, block: int = 256) -> np.ndarray:
+        """Fᵀ·X (n_raw × m) for X (n_fit × m), built ``block`` columns of F at a time (memory
+        n·block, not n², for long records)."""
+        n = len(self.raw[test])
+        return np.vstack([self.filter_matrix(test, slice(i, min(n, i + block))).T @ X for i in range(0, n, block)])
 
     def fit(self, predictions: dict) -> Fit:
         J, nr = 0.0, {}
@@ -329,10 +339,10 @@ def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objectiv
     K, lengths, i = [], [], 0
     for k in base:  # in the order Objective.whitened stacks them
         n_f, nch = len(objective.meas[k]), int(np.sum(objective.w[k] > 0))
-        F = objective.filter_matrix(k)
-        K.append(np.einsum("ft,fcp->tcp", F, J[i:i + n_f * nch].reshape(n_f, nch, -1)).reshape(-1, J.shape[1]))
+        Kk = objective.filter_transpose(k, J[i:i + n_f * nch].reshape(n_f, -1))  # (n_raw, nch·p)
+        K.append(Kk.reshape(-1, J.shape[1]))
         i += n_f * nch
-        lengths.append((F.shape[1], nch))
+        lengths.append((len(Kk), nch))
     M = _residual_sandwich(np.vstack(K), rho, lengths, hac_lag(objective), Ainv, U=U)
     cov = Ainv @ M @ Ainv
     return np.sqrt(np.clip(np.diag(cov), 0, None))
