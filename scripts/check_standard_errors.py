@@ -28,7 +28,7 @@ sys.path.insert(0, str(REPO))
 
 
 def main(argv=None):
-    from drakeiso.identify.core import lowpass
+    from drakeiso.identify.core import lowpass, whitened_jacobian
     from drakeiso.identify.stage1 import DiagramProblem
     from drakeiso.io.atomic import atomic_write_json
 
@@ -50,17 +50,7 @@ def main(argv=None):
     res = json.loads(Path(a.result).read_text())
     vals = np.array([res["parameters"][p.name] for p in pr.params])
     ob = pr.objective
-    base = pr.predict(vals)
-    scale = {k: np.sqrt(ob.var[k] / np.where(ob.w[k] > 0, ob.w[k], 1.0)) for k in base}
-    e0 = ob.whitened(base, scale)
-    steps = []
-    for j, p in enumerate(pr.params):  # the steps of gauss_newton_errors
-        h = 1e-4 * (p.upper - p.lower)
-        v = vals.copy()
-        v[j] = v[j] + h if v[j] + h <= p.upper else v[j] - h
-        steps.append(v)
-    J = np.column_stack([(ob.whitened(q, scale) - e0) / (v[j] - vals[j])
-                         for j, (v, q) in enumerate(zip(steps, pr.predict_many(steps)))])
+    _, scale, _, J, _, _ = whitened_jacobian(pr, vals, pr.params, ob)  # as gauss_newton_errors
     G = np.linalg.pinv(J.T @ J) @ J.T
     rng = np.random.default_rng(a.seed)
     draws = []
@@ -77,7 +67,7 @@ def main(argv=None):
     sd = np.std(draws, axis=0)
     # the same spread in closed form: δθ = −G·ε is linear in the sensor noise, so
     # cov = Σ_tests Σ_sensors σ_s²·(Fᵀ·u_s)(Fᵀ·u_s)ᵀ with u_s(t) = Σ_c G_(t,c)·comb_cs/scale_c and
-    # F the objective's low-pass and skipped start as a matrix (Objective.filter_matrix)
+    # F the objective's low-pass and skipped start as a matrix (Objective.filter_transpose)
     cov, i = np.zeros((len(vals),) * 2), 0
     for t in pr.dataset.tests:
         raw = pr._measured(t)
@@ -89,7 +79,8 @@ def main(argv=None):
         m = (n_fit - ob.start) * len(used)
         Gt = G[:, i:i + m].reshape(len(vals), -1, len(used)) / scale[t.name][used]  # (p, n_fit − start, channels)
         i += m
-        U = np.einsum("ft,pfc,cs->tps", ob.filter_matrix(t.name), Gt, C[used]) * (a.noise * rms)  # (n, p, sensors)
+        X = (Gt @ C[used]).transpose(1, 0, 2)  # (n_fit − start, p, sensors)
+        U = ob.filter_transpose(t.name, X.reshape(len(X), -1)).reshape(-1, *X.shape[1:]) * (a.noise * rms)
         cov += np.einsum("tps,tqs->pq", U, U)
     exact = np.sqrt(np.diag(cov))
     rows = {}

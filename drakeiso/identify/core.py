@@ -304,22 +304,32 @@ def cma_search(evaluate, x0, params, opts, out_dir: Path, resume: bool, stop_aft
     return st
 
 
-def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objective) -> np.ndarray:
-    """Approximate standard errors of ``values`` (same units), see module docstring."""
+def whitened_jacobian(problem, values: np.ndarray, params, objective: Objective):
+    """(base prediction, scale, e0, J, steps, their predictions): the whitened residuals e0
+    at ``values`` and their forward-difference Jacobian J (1e-4 of each range, backward at
+    the upper bound; all steps in one batch when the problem has ``predict_many``).  The
+    scale is the objective's own weighting, √(var_c / w_c) per channel, so that a sandwich
+    on e is the covariance of the estimator that was actually computed."""
     base = problem.predict(values)
-    # the objective's own weighting (√(var_c / w_c) per channel): the sandwich is then the
-    # covariance of the estimator that was actually computed
     scale = {k: np.sqrt(objective.var[k] / np.where(objective.w[k] > 0, objective.w[k], 1.0)) for k in base}
     e0 = objective.whitened(base, scale)
-    J = np.zeros((len(e0), len(values)))
     steps = []
     for j, p in enumerate(params):
         h = 1e-4 * (p.upper - p.lower)
         v = values.copy()
         v[j] = v[j] + h if v[j] + h <= p.upper else v[j] - h
         steps.append(v)
-    many = getattr(problem, "predict_many", None)  # one batched simulation when available
+    many = getattr(problem, "predict_many", None)
     preds = many(steps) if many is not None else [problem.predict(v) for v in steps]
+    J = np.column_stack([(objective.whitened(pr, scale) - e0) / (v[j] - values[j])
+                         for j, (v, pr) in enumerate(zip(steps, preds))])
+    return base, scale, e0, J, steps, preds
+
+
+def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objective) -> np.ndarray:
+    """Approximate standard errors of ``values`` (same units), see module docstring."""
+    base, scale, e0, J, steps, preds = whitened_jacobian(problem, values, params, objective)
+
     def raw(pred):  # unfiltered residuals, whitened and stacked as Objective.whitened stacks them
         return np.concatenate([(objective.raw_residuals(k, p) / scale[k])[:, objective.w[k] > 0].ravel()
                                for k, p in pred.items()])
@@ -327,7 +337,6 @@ def gauss_newton_errors(problem, values: np.ndarray, params, objective: Objectiv
     rho = raw(base)
     U = np.zeros((len(rho), len(values)))  # the Jacobian of the unfiltered residuals
     for j, (v, pr) in enumerate(zip(steps, preds)):
-        J[:, j] = (objective.whitened(pr, scale) - e0) / (v[j] - values[j])
         U[:, j] = (raw(pr) - rho) / (v[j] - values[j])
     try:
         Ainv = np.linalg.pinv(J.T @ J)
@@ -377,8 +386,10 @@ def _residual_sandwich(J: np.ndarray, r: np.ndarray, lengths: list, lag: int, Ai
         tests.append((slice(i, i + n * nch), n, nch, L, 0.5 * (1.0 + np.cos(np.pi * np.arange(L + 1) / (L + 1)))))
         i += n * nch
     split = lambda X, t: X[t[0]].reshape(t[1], t[2], -1)
-    raw = [_lag_products(split(r[:, None], t)[..., 0], split(r[:, None], t)[..., 0], t[3])
-           / (t[1] - np.arange(t[3] + 1))[:, None, None] for t in tests]
+    raw = []
+    for t in tests:
+        x = split(r[:, None], t)[..., 0]
+        raw.append(_lag_products(x, x, t[3]) / (t[1] - np.arange(t[3] + 1))[:, None, None])
     gammas = raw
     for _ in range(passes):
         Q = np.zeros_like(J)  # Σ·J with the current windowed estimate
@@ -394,7 +405,8 @@ def _residual_sandwich(J: np.ndarray, r: np.ndarray, lengths: list, lag: int, Ai
     M = np.zeros((p, p))
     for t, G in zip(tests, gammas):
         n, nch, L = t[1:4]
-        C = _lag_products(split(J, t).reshape(n, -1), split(J, t).reshape(n, -1), L).reshape(L + 1, nch, p, nch, p)
+        Jm = split(J, t).reshape(n, -1)
+        C = _lag_products(Jm, Jm, L).reshape(L + 1, nch, p, nch, p)
         T = np.einsum("k,kcd,kcpdq->kpq", t[4], G, C)
         M += T[0] + (T[1:] + T[1:].transpose(0, 2, 1)).sum(axis=0)
     return M
