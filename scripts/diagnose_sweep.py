@@ -31,7 +31,8 @@ def building_for(effect, draw):
 
 
 def code_version() -> str:
-    """git commit of the code that ran a case (recorded with each result)."""
+    """git commit of the working tree now (run_one records it when its process first loads
+    drakeiso, which is the code that process runs)."""
     import subprocess
     try:
         return subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "--short", "HEAD"],
@@ -40,7 +41,13 @@ def code_version() -> str:
         return "unknown"
 
 
+_LOADED = None  # commit of the code this process imported (at its first case)
+
+
 def run_one(effect, source, draw, n_tests, duration):
+    global _LOADED
+    if _LOADED is None:  # before the first import of drakeiso: a later commit does not change
+        _LOADED = code_version()  # what this process runs, so it is not read at the case's end
     from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
     from drakeiso.diagnose.synth import draw_case, write_case
     seed = 1000 + 97 * draw + EFFECTS.index(effect)
@@ -57,7 +64,7 @@ def run_one(effect, source, draw, n_tests, duration):
                 "correct": principal == effect, "accepted": [f.effect for f in acc],
                 "gain": acc[0].gain if acc else 0.0, "params": acc[0].params if acc else diag.final["params"],
                 "truth": case.truth_params, "baseline_nrmse": diag.baseline["nrmse"],
-                "final_nrmse": diag.final["nrmse"], "wall_time_s": time.time() - t0, "code": code_version()}
+                "final_nrmse": diag.final["nrmse"], "wall_time_s": time.time() - t0, "code": _LOADED}
     except Exception as e:  # noqa: BLE001 - a case that cannot run is recorded, not fatal
         return {"effect": effect, "source": source, "seed": seed, "building": building, "error": f"{type(e).__name__}: {e}",
                 "trace": traceback.format_exc(limit=3), "correct": False, "wall_time_s": time.time() - t0}

@@ -117,3 +117,44 @@ def test_velocity_dependent_friction_starts_keep_the_mean_friction():
     fps = types.SimpleNamespace(params=[P("mu", 0.005, 0.3), P("mu_slow", 0.0, 0.3), P("v_ref", 0.005, 0.5)])
     v = ext.starts(fps, [np.array([0.03, 0.015, 0.05])], None)[0]  # μ_slow × 0.5: ρ = 0.25
     np.testing.assert_allclose(v, [0.03 * 2 / 1.25, 0.25 * 0.03 * 2 / 1.25, 0.05], rtol=1e-12)
+
+
+def test_pool_worker_exits_with_its_parent(tmp_path):
+    """A pool worker whose diagnosis is killed (SIGKILL: no shutdown) ends by itself within
+    a few poll periods instead of simulating on for nobody."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import multiprocessing as mp, sys, time\n"
+        "from drakeiso.diagnose.problem import _exit_with_parent\n"
+        "def child(parent):\n"
+        "    _exit_with_parent(parent, 0.1)\n"
+        "    time.sleep(120)\n"
+        "if __name__ == '__main__':\n"
+        "    import os\n"
+        "    p = mp.get_context('spawn').Process(target=child, args=(os.getpid(),))\n"
+        "    p.start()\n"
+        "    print(p.pid, flush=True)\n"
+        "    time.sleep(120)\n")
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    child = int(parent.stdout.readline())
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+
+    def alive():  # a zombie (exited, not yet reaped by whoever adopted it) counts as gone
+        try:
+            return Path(f"/proc/{child}/stat").read_text().split(")")[-1].split()[0] != "Z"
+        except (FileNotFoundError, ProcessLookupError):
+            return False
+    for _ in range(150):
+        if not alive():
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(child, signal.SIGKILL)
+        raise AssertionError("the worker outlived its parent by 15 s")

@@ -29,6 +29,7 @@ import dataclasses as dc
 import hashlib
 import math
 import multiprocessing as mp
+import os
 import pickle
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
@@ -239,8 +240,24 @@ _WORKER = {}
 _FIT_PROBLEMS_KEPT = 6  # FitProblems a worker keeps (a diagnosis fits a few rungs at a time)
 
 
-def _init_pool_worker(model_path, dataset):
+def _init_pool_worker(model_path, dataset, parent_pid):
     _WORKER.update(model_path=model_path, dataset=dataset, problems=OrderedDict())
+    _exit_with_parent(parent_pid)
+
+
+def _exit_with_parent(parent: int, poll_s: float = 1.0):
+    """End this worker when the diagnosis ``parent`` (pid) that spawned it is gone (killed by
+    a signal, so its pool was never shut down), rather than simulating its batch, and the
+    next, for nobody: a daemon thread compares the parent pid with ``parent`` every
+    ``poll_s`` seconds (also right away: the parent may die while the worker starts)."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def _pool_predict(rung, test_names, step_s, values_list):
@@ -270,7 +287,8 @@ class FitPool:
     def __enter__(self):
         if self.workers > 1:
             self.pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"),
-                                            initializer=_init_pool_worker, initargs=(self.model_path, self.dataset))
+                                            initializer=_init_pool_worker,
+                                            initargs=(self.model_path, self.dataset, os.getpid()))
             FitPool.active = self
         return self
 

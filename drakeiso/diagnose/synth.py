@@ -5,7 +5,7 @@ more) effects the documentation does not mention, and the data the truth produce
 isolation parameters (around the documented values), the release amplitudes and the
 effect magnitudes; ``write_case(case, out_dir, source)`` writes the documented model YAML
 (next to a copy-free reference to the building's stiffness CSV) and the dataset, simulated
-by drakeiso (``source="drake"``, error-controlled RK3 at 1e-6, NOT the fitter's fixed step)
+by drakeiso (``source="drake"``, error-controlled RK3, :func:`truth_config`, NOT the fitter's fixed step)
 or by the independent OpenSeesPy peer (``source="opensees"``, drakeiso.peers), with white
 noise of ``noise`` × each channel's RMS and a constant offset per channel.
 
@@ -28,10 +28,12 @@ import numpy as np
 import yaml
 from pydrake.systems.analysis import SimulatorConfig
 
+from drakeiso.bearings.fps import fps_fastest_mode_rad_s
 from drakeiso.diagnose.ladder import EFFECTS
 from drakeiso.diagnose.problem import SHADOW, perpendicular_sensors
 from drakeiso.io.dataset import Dataset, TestData, write_dataset
 from drakeiso.io.model_file import FrictionSpec, _load_spec, model_from_spec
+from drakeiso.modal import state_eigenvalues
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 BUILDINGS = {
@@ -178,9 +180,30 @@ def _dump_spec(spec, path: Path, stiffness_dir: Path):
     path.write_text(yaml.safe_dump(d, sort_keys=False))
 
 
-TRUTH_CONFIG = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-5, max_step_size=0.005,
-                               use_error_control=True, publish_every_time_step=False)
-"""Integrator of the truth runs: error-controlled (the fits use a fixed step)."""
+TRUTH_ACCURACY = 1e-5
+TRUTH_MAX_STEP_S = 0.005
+TRUTH_RESOLUTION = 0.5
+"""ω·h of the fastest mode at the largest truth step (12 steps per period)."""
+
+
+def truth_config(model) -> SimulatorConfig:
+    """Integrator of the truth runs: error-controlled RK3 at TRUTH_ACCURACY (the fits use a
+    fixed step), with the step capped at TRUTH_RESOLUTION/ω_max (s): ω_max (rad/s) the
+    model's fastest mode — the flexible superstructure's largest state eigenvalue (its
+    overdamped top modes, drakeiso.modal.state_eigenvalues) and the FPS normal/stick/rocking
+    modes (drakeiso.bearings.fps.fps_fastest_mode_rad_s) — and TRUTH_MAX_STEP_S otherwise.
+    Why the cap: Drake's error estimate weighs the state as a whole and let the small
+    transverse and torsional response of a flexible building drift.  Measured on the
+    five-test benchmark case (solarino, flexibility, seed 31, 10 s release) against a fixed
+    0.25 ms run: with 5 ms steps the base's y channels were off by 31 % of their
+    normalising scale (15× the 2 % noise; no model could fit them), 24 % at 1/ω_max
+    (3.9 ms), 3e-4 at 2 ms and 2e-4 at 1.5 ms, also faster (15 s against 16–25 s)."""
+    w = fps_fastest_mode_rad_s(model)
+    if not model.rigid and len(model.floors) > 1:
+        w = max(w, float(np.max(np.abs(state_eigenvalues(model)))))
+    h = min(TRUTH_MAX_STEP_S, TRUTH_RESOLUTION / w) if w > 0 else TRUTH_MAX_STEP_S
+    return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=TRUTH_ACCURACY, max_step_size=h,
+                           use_error_control=True, publish_every_time_step=False)
 
 
 def simulate_truth(case: HiddenCase, source: str = "drake"):
@@ -193,7 +216,7 @@ def simulate_truth(case: HiddenCase, source: str = "drake"):
     for u0 in case.u0_m:
         if source == "drake":
             r = simulate(model, Excitation.release(u0, case.direction), case.duration_s, output_dt_s=dt,
-                         config=TRUTH_CONFIG)
+                         config=truth_config(model))
             out.append((r.time_s, r.sensor_accelerations_m_s2))
         elif source == "opensees":
             from drakeiso.peers import opensees_release
