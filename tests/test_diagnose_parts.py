@@ -158,3 +158,27 @@ def test_pool_worker_exits_with_its_parent(tmp_path):
     else:
         os.kill(child, signal.SIGKILL)
         raise AssertionError("the worker outlived its parent by 15 s")
+
+
+def test_truth_runs_resolve_a_flexible_buildings_small_channels():
+    """The hidden-effect data must be the truth's response, not its integration error: on
+    the five-test benchmark's flexible draw (release 1, 4 s) every channel of the truth run
+    (synth.truth_config) is within 10 % of the 2 % noise of a fixed 0.25 ms run.  With the
+    former 5 ms step cap the base's y channels were 15 % of their scale off (0.31 over 10 s)."""
+    from pydrake.systems.analysis import SimulatorConfig
+    from drakeiso.diagnose.synth import BUILDINGS, truth_config
+    from drakeiso.diagnose.problem import perpendicular_sensors
+    from drakeiso.io.model_file import model_from_spec
+    from drakeiso.simulate import Excitation, simulate
+    case = draw_case("solarino", ["superstructure_flexibility"], 31, n_tests=5, duration_s=4.0)
+    model = model_from_spec(perpendicular_sensors(case.truth), BUILDINGS["solarino"])
+    fine = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=2.5e-4, use_error_control=False,
+                           publish_every_time_step=False)
+    run = {k: simulate(model, Excitation.release(case.u0_m[0], case.direction), 4.0, output_dt_s=0.01,
+                       config=c).sensor_accelerations_m_s2 for k, c in (("truth", truth_config(model)), ("fine", fine))}
+    real = [i for i, n in enumerate(model.sensor_names()) if "~" not in n]
+    ref = run["fine"][:, real]
+    sd = ref.std(axis=0)
+    scale = np.maximum(sd, 0.1 * sd.max())  # the diagnosis's normalisation (problem.Residuals)
+    err = np.sqrt(np.mean((run["truth"][:, real] - ref) ** 2, axis=0)) / scale
+    assert err.max() < 0.1 * case.noise, dict(zip([model.sensor_names()[i] for i in real], err.round(5)))
