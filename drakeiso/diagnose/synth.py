@@ -213,10 +213,11 @@ def simulate_truth(case: HiddenCase, source: str = "drake"):
     model = model_from_spec(spec, BUILDINGS[case.building])
     dt = 1.0 / case.rate_hz
     out = []
+    config = truth_config(model)
     for u0 in case.u0_m:
         if source == "drake":
             r = simulate(model, Excitation.release(u0, case.direction), case.duration_s, output_dt_s=dt,
-                         config=truth_config(model))
+                         config=config)
             out.append((r.time_s, r.sensor_accelerations_m_s2))
         elif source == "opensees":
             from drakeiso.peers import opensees_release

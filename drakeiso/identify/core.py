@@ -93,20 +93,21 @@ class Objective:
         self.w = {k: np.array([w.get(c, 1.0) for c in channel_names[k]]) for k in measured}
         self.var = {k: np.maximum(np.var(m, axis=0), 1e-30) for k, m in self.meas.items()}
 
-    def residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
-        n = len(self.meas[test]) + self.start
-        p = np.asarray(predicted, float)[:n]
-        if len(p) < n:  # a failed or short run: pad with its last value
-            p = np.vstack([p, np.repeat(p[-1:], n - len(p), 0)])
-        return lowpass(p, self.fs, self.fc)[self.start:] - self.meas[test]
-
-    def raw_residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
-        """Unfiltered residuals over the whole record (the skipped start included)."""
+    def _on_record(self, test: str, predicted: np.ndarray) -> np.ndarray:
+        """The prediction cut to the measured record's length; a failed or short run is
+        padded with its last value."""
         n = len(self.raw[test])
         p = np.asarray(predicted, float)[:n]
         if len(p) < n:
             p = np.vstack([p, np.repeat(p[-1:], n - len(p), 0)])
-        return p - self.raw[test]
+        return p
+
+    def residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
+        return lowpass(self._on_record(test, predicted), self.fs, self.fc)[self.start:] - self.meas[test]
+
+    def raw_residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
+        """Unfiltered residuals over the whole record (the skipped start included)."""
+        return self._on_record(test, predicted) - self.raw[test]
 
     def filter_matrix(self, test: str, columns: slice = slice(None)) -> np.ndarray:
         """F (n_fit × n_raw, or the given columns) with residuals(test, p) =
