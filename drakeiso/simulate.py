@@ -22,6 +22,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
+from drakeiso.bearings.fps import DiagramProbe
 from drakeiso.diagram import IsolatedBuilding, MakeIsolatedBuildingDiagram
 from drakeiso.io.model_file import BuildingModel
 
@@ -190,6 +191,12 @@ class Runner:
         ApplySimulatorConfig(config, self.simulator)
         self.context = self.simulator.get_mutable_context()
         self.context.SetAccuracy(config.accuracy)
+        # FPS banks decide stick or reversal at v = 0 from the diagram's acceleration
+        self._probes = []  # owned here, held weakly by the banks
+        for bank in self.building.banks.values():
+            if hasattr(bank, "attach_probe"):
+                self._probes.append(DiagramProbe(self.root, self.context, sys, self.building.plant))
+                bank.attach_probe(self._probes[-1])
         self.planar = PlanarSensorMap(self.building.layout, self.building.model)
 
     @property

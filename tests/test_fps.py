@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import SimulatorConfig
 
-from drakeiso.bearings.fps import fps_history, uplift_intervals
+from drakeiso.bearings.fps import K_N_FACTOR, fps_history, uplift_intervals
 from drakeiso.errors import InputError
 from drakeiso.io.model_file import load_model
 from drakeiso.reference.fps_augmented import (RigidBlockFPS, normal_forces_closed_form,
@@ -124,30 +124,100 @@ def reference_mu(duration, dt_out_s=0.005, v_eps_m_s=1e-3, dt_s=5e-4):
 
 
 def reversals(t, v, v_min=1e-4):
-    """Times (s) where the velocity v (m/s) changes sign (ignoring |v| < v_min at rest)."""
+    """Zero crossings of the velocity v (m/s), linearly interpolated (s), and |dv/dt| there
+    (m/s²), ignoring crossings with |v| < v_min on both sides (at rest)."""
     i = np.where((np.sign(v[1:]) != np.sign(v[:-1])) & (np.maximum(np.abs(v[1:]), np.abs(v[:-1])) > v_min))[0]
-    return t[i + 1]
+    dt = t[i + 1] - t[i]
+    return t[i] + dt * v[i] / (v[i] - v[i + 1]), np.abs(v[i + 1] - v[i]) / dt
 
 
-def assert_matches_reference(d, duration, window_s=0.02, near_tol=0.10, **reference):
-    """x within 1 % of its peak everywhere; N within 1 % of its peak except for ``window_s``
-    after each velocity reversal, and within ``near_tol`` there.
+def assert_matches_reference(d, duration, window_s=0.02, near_tol=0.10, v_eps_m_s=1e-3, dt_s=5e-4):
+    """x within 1 % of its peak everywhere; N within 1 % of its peak except near each
+    velocity reversal or stop, and within ``near_tol`` there.
 
-    At a reversal the friction force flips (μN → −μN in a few µs of stick), and with it the
-    friction moment about the block's CM: N1 and N2 JUMP by ≈ 2μW·H/(2B) = 10 % of the peak
-    of N.  A discontinuous exact solution cannot be compared pointwise at the jump, and the
-    compliant normal law (Drake) needs a few of its time constants to settle after it while
-    the regularised reference switches within v_eps/|ẍ|.  The window shrinks as the normal
-    law stiffens (measured: 20 ms at the default k_n, ≤ 3 ms at 30×) — see
-    test_friction_normal_forces_converge_to_constraint."""
-    x_ref, N_ref, v_ref = reference_mu(duration, d["t"][1] - d["t"][0], **reference)
+    At a reversal the friction force flips (μN → −μN), and with it the friction moment
+    about the block's CM: N1 and N2 JUMP by ≈ 2μW·H/(2B) = 10 % of the peak of N.  A
+    discontinuous exact solution cannot be compared pointwise at the jump: the compliant
+    normal law (Drake) needs a few of its time constants to settle after it (``window_s``;
+    test_friction_pointwise_with_a_stiff_normal_law shows the window closing as k_n grows),
+    and the regularised reference turns its friction over |v| < v_eps, i.e. from
+    3·v_eps/|ẍ| before the crossing."""
+    x_ref, N_ref, v_ref = reference_mu(duration, d["t"][1] - d["t"][0], v_eps_m_s, dt_s)
     assert np.max(np.abs(d["x"] - x_ref)) < 0.01 * np.max(np.abs(x_ref))
     dN = np.max(np.abs(d["N"] - N_ref), axis=1)
-    rev = np.concatenate([reversals(d["t"], v_ref), reversals(d["t"], d["vx"])])
-    near = np.any((d["t"][:, None] >= rev[None, :] - 0.0011) & (d["t"][:, None] <= rev[None, :] + window_s), axis=1)
+    (tr, ar), (td, _) = reversals(d["t"], v_ref), reversals(d["t"], d["vx"])
+    start = np.concatenate([tr - 3.0 * v_eps_m_s / ar, td])
+    stop = np.concatenate([tr, td]) + window_s
+    near = np.any((d["t"][:, None] >= start[None, :]) & (d["t"][:, None] <= stop[None, :]), axis=1)
     assert np.max(dN[~near]) < 0.01 * np.max(N_ref)
     assert np.max(dN) < near_tol * np.max(N_ref)
     assert np.mean(near) < 0.05
+
+
+def friction_x(r, duration, output_dt_s):
+    """Run r; time (s), block x (m), vx (m/s), and the plan-x friction and pendular forces on
+    the block summed over the bearings (N): friction = FPS force − pendular (normal + SDM),
+    and the total normal force N_t (N)."""
+    res = r.run(duration, output_dt_s)
+    b = r.building
+    qi, vi, nq = b.layout.base.q_index, b.layout.base.v_index, b.layout.nq
+    h = fps_history(b, res)
+    pend = h["pendular"][:, :, 0].sum(axis=1)
+    return (res, res.time_s, res.plant_state[:, qi["x"]], res.plant_state[:, nq + vi["x"]],
+            res.bearing_force_N["fps"][:, :, 0].sum(axis=1) - pend, pend, h["N"].sum(axis=1))
+
+
+def test_friction_flips_at_the_reversal():
+    """Sliding out on Example 1 (μ = 0.07), the block stops at 0.4744 s where the pendular
+    force (≈ 0.55·W) exceeds the static friction μW: an exact Coulomb law reverses the
+    friction there, and so must the Drake model (FPSBearings._reversals).  0.2 ms after the
+    crossing the friction must be −(0.95…1.05)× what it was 0.2 ms before.  Without the
+    decision the stick spring k_s carries it over from +μN to −μN in π/ω_s ≈ 7 ms (measured
+    at 0.2 ms: still +0.78×)."""
+    res, t, x, vx, fric, _, Nt = friction_x(Runner(model("ldm", mu=0.07), Excitation.impulse((2.0, 0.0)), COARSE),
+                                            0.48, 1e-4)
+    (tc,), _ = reversals(t, vx)
+    before, after = np.interp(tc - 2e-4, t, fric), np.interp(tc + 2e-4, t, fric)
+    # sliding: the plan part of μ·N_t along the sphere, N_t·cos θ
+    xc, Nc = np.interp(tc, t, x), np.interp(tc, t, Nt)
+    assert abs(before) == pytest.approx(0.07 * Nc * np.sqrt(1 - (xc / R) ** 2), rel=0.01)
+    assert -after / before == pytest.approx(1.0, abs=0.05)
+    assert res.energy_balance_error < 5e-3
+
+
+def test_friction_holds_at_a_stop():
+    """A slow start (0.266 m/s) stops inside the stick band (|x| ≈ 0.04 m < μR).  At the stop
+    the stick force must start at the force that holds the block, −(pendular force) in plan,
+    not at the sliding force μN (the decision's α, FPSBearings._reversals; α = −1 would be
+    the sliding force, 75 % more here), and the block must end at rest there with friction
+    and pendular force in balance."""
+    r = Runner(model("ldm", mu=0.07), Excitation.impulse((0.266, 0.0)), COARSE)
+    bank = r.building.banks["fps"]
+    seen = []
+    decide = bank._reversals
+
+    def spy(context, z, g, cand, P):
+        out = decide(context, z, g, cand, P)
+        if np.any(cand):
+            seen.append((np.array(bank._state_port.Eval(context)), z.copy(), g, out))
+        return out
+
+    bank._reversals = spy
+    res, t, x, vx, fric, pend, _ = friction_x(r, 0.8, 5e-4)
+    assert seen, "no slip → stick decision"
+    xs, z, g, (reverse, alpha, decided) = seen[0]
+    assert not np.any(reverse) and np.all(decided)
+    P = bank.params(bank.GetMyContextFromRoot(r.context))
+    z_new = z.copy()
+    z_new[:, :2] = (-alpha * g["uy"] / P[:, 9])[:, None] * g["e2"] / np.hypot(g["e2"][:, 0], g["e2"][:, 1])[:, None]
+    z_new[:, 2] = 0.0
+    f_new = bank._law(xs, z_new, P)["F"][:, 0].sum()
+    f_pend = bank._law(xs, z, P, friction=False)["F"][:, 0].sum()
+    assert f_new == pytest.approx(0.0, abs=0.01 * 0.07 * W)  # friction + pendular = 0
+    assert abs(f_pend) > 0.3 * 0.07 * W
+    assert 0.02 < abs(x[-1]) < 0.07 * R
+    assert abs(fric[-1] + pend[-1]) < 0.01 * 0.07 * W
+    assert res.energy_balance_error < 5e-3
 
 
 @pytest.fixture(scope="module")
@@ -177,29 +247,34 @@ def test_friction_matches_reference_and_sticks(ldm_mu):
     assert np.all(np.abs(d["vx"][last]) < 1e-3)
 
 
+def stiff(m, factor, zeta=0.7):
+    """Model m with k_n = factor × the default (K_N_FACTOR·W_i/R) and ζ_n = zeta."""
+    kn = factor * K_N_FACTOR * W / 2 / R
+    return m.with_changes(bearings=[dc.replace(b, fps=dc.replace(b.fps, normal_stiffness_N_per_m=kn,
+                                                                normal_damping_ratio=zeta)) for b in m.bearings])
+
+
 @pytest.mark.slow
-def test_friction_normal_forces_converge_to_constraint():
-    """The compliant normal law converges to the exact constraint reaction: with
-    k_n = 30× the default (6e5·W_i/R, static penetration 1.7e-6·R), ζ_n = 0.7 and RK3 at
-    accuracy 3e-6, against the reference at v_eps = 0.2 mm/s, dt = 0.2 ms, over 10 s at 1 ms
-    outputs: x within 1 % and N within 1 % of their peaks at every output time except ≤ 3 ms
-    after each velocity reversal or stop (the jump of N there: see assert_matches_reference),
-    and within 3.5 % there.  Measured: x 0.43 %; N above 1 % at 8 one-millisecond samples,
-    all ≤ 2 ms after the five friction jumps (0.475, 1.492, 2.501, 3.504, 4.505 s), ≤ 3.1 %.
-    At the default k_n the same holds outside 20 ms windows (test above); at accuracy 1e-5 an
-    integrator error of 1.04 % appeared once at 4.423 s, mid-slide."""
-    m = model("ldm", mu=0.07)
-    m = m.with_changes(bearings=[dc.replace(b, fps=dc.replace(b.fps, normal_stiffness_N_per_m=30 * 2.0e4 * W / 2,
-                                                                normal_damping_ratio=0.7)) for b in m.bearings])
-    r = Runner(m, Excitation.impulse((2.0, 0.0)), SimulatorConfig(
+def test_friction_pointwise_with_a_stiff_normal_law():
+    """Issue 6's check without any window: with k_n = 1000× the default (2e7·W_i/R, static
+    penetration 5e-8·R; the stick spring k_s = k_n), ζ_n = 0.7 and RK3 at accuracy 3e-6,
+    against the reference at v_eps = 0.05 mm/s, dt = 0.05 ms: over 10 s, at EVERY 1 ms
+    output, x within 1 % of its peak and N1, N2 within 1 % of the peak of N.  The friction
+    flips at v = 0 (the Karnopp-type decision, FPSBearings._reversals), so what is left at
+    the jumps of N is the normal law's settling, ~3/(ζ_n·ω_n) ≈ 0.3 ms here.  Measured
+    (session 8): x 0.02 %, N 0.78 %; Drake 290 s, the reference 114 s.  At 300× one sample
+    0.6 ms after the first jump is 1.9 % off; at the default k_n the settling takes ~10 ms
+    (test_friction_matches_reference_and_sticks)."""
+    r = Runner(stiff(model("ldm", mu=0.07), 1000.0), Excitation.impulse((2.0, 0.0)), SimulatorConfig(
         integration_scheme="runge_kutta3", accuracy=3e-6, max_step_size=0.01, use_error_control=True,
         publish_every_time_step=False))
     res = r.run(10.0, 0.001)
     b = r.building
-    qi, vi, nq = b.layout.base.q_index, b.layout.base.v_index, b.layout.nq
-    d = dict(t=res.time_s, x=res.plant_state[:, qi["x"]], vx=res.plant_state[:, nq + vi["x"]])
-    d.update(fps_history(b, res))
-    assert_matches_reference(d, 10.0, window_s=0.003, near_tol=0.035, v_eps_m_s=2e-4, dt_s=2e-4)
+    qi, nq = b.layout.base.q_index, b.layout.nq
+    N = fps_history(b, res)["N"]
+    x_ref, N_ref, _ = reference_mu(10.0, 0.001, v_eps_m_s=5e-5, dt_s=5e-5)
+    assert np.max(np.abs(res.plant_state[:, qi["x"]] - x_ref)) < 0.01 * np.max(np.abs(x_ref))
+    assert np.max(np.abs(N - N_ref)) < 0.01 * np.max(N_ref)
     assert res.energy_balance_error < 5e-3
 
 

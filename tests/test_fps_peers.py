@@ -1,7 +1,8 @@
 """drakeiso's SDM FPS frame (Example 2) under the Newhall record against the independent peers.
 
 The first 4 s of RSN1044_NORTHR_NWH360 (x; isolator displacement up to ~0.17 m, the strong
-pulse starts at ~3 s) on models/almazan_example2/almazan_example2_sdm.yaml.  drakeiso runs
+pulse starts at ~3 s) on models/almazan_example2/almazan_example2_sdm.yaml, with FPSSpec.reversal = "elastoplastic"
+(the peers' friction element; the default "coulomb" is compared with it below).  drakeiso runs
 its fixed-step RK3 configuration (h = 2 ms, ω_max·h = 1.02 for the FPS normal/stick mode of
 511 rad/s; it agrees with the error-controlled default to 7e-4 on these displacements, see
 scripts/bench_simulate.py case c) so the test stays short.  Compared: NRMSE = RMS(a − b)/RMS(b)
@@ -47,12 +48,19 @@ def responses(r):
             "isolators": r.bearing_displacement_m[..., 0], "base_shear_lp": lowpass(r.base_shear_N[:, 0])}
 
 
+def elastoplastic(model):
+    """The model with FPSSpec.reversal = "elastoplastic": the friction element of the peers
+    (the stick spring carries the friction through zero at every reversal)."""
+    return model.with_changes(bearings=[dc.replace(b, fps=dc.replace(b.fps, reversal="elastoplastic"))
+                                        for b in model.bearings])
+
+
 @pytest.fixture(scope="module")
 def case():
     rec = read_at2(RECORD)
     t = np.arange(0.0, DURATION_S + rec.dt_s / 2, rec.dt_s)
     ax = np.interp(t, rec.time_s, rec.acceleration_m_s2)
-    model = load_model(MODEL)
+    model = elastoplastic(load_model(MODEL))
     try:
         from drakeiso.bearings.fps import fps_fastest_mode_rad_s
         assert fps_fastest_mode_rad_s(model) * FIXED.max_step_size <= 1.5  # fixed step stable
@@ -69,6 +77,19 @@ def test_scipy_fps_peer_agrees_with_drakeiso(case):
     assert np.max(np.abs(ref["isolators"])) > 0.1  # the record makes the isolators slide
     errors = {k: nrmse(s[k], ref[k]) for k in ref}
     assert max(errors.values()) <= TOL, errors
+
+
+def test_coulomb_reversals_move_the_displacements_little(case):
+    """drakeiso's default decision at v = 0 (FPSSpec.reversal = "coulomb": the friction flips
+    at once where the static friction cannot hold) against the elastoplastic element of the
+    peers: a change at the reversals only, so the displacements agree to ~2e-3 (measured
+    0.0019); the low-passed base shear differs by 3 % (measured 0.030): the flips."""
+    model, t, ax, ref = case
+    runner = Runner(load_model(MODEL), Excitation.ground_motion(t, ax), FIXED)
+    c = responses(drakeiso_fps_responses(runner, runner.run(DURATION_S, DT_OUT_S, energy=False)))
+    errors = {k: nrmse(c[k], ref[k]) for k in ref}
+    assert max(errors[k] for k in ("roof", "slab", "isolators")) <= 0.5 * TOL, errors
+    assert errors["base_shear_lp"] > TOL, errors  # the rule is in effect
 
 
 def test_scipy_fps_check_detects_a_wrong_friction_coefficient(case):

@@ -56,6 +56,8 @@ places the upper floors of a flexible superstructure, :class:`SuperstructureTie`
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from drakeiso.bearings.base import BearingBank
@@ -73,6 +75,10 @@ SLIP_TURN_TIME_S = 5e-3
 """Shortest time constant (s) with which the friction direction ê turns towards a new slip
 direction in 2-D sliding (the elastic–plastic flow turns it with |v|/u_y, ~1e5 1/s, which an
 explicit step cannot follow).  Straight-line sliding (Example 1, releases) is unaffected."""
+REVERSAL_JOIN_TIME_S = 1e-3
+"""At a slip → stick event, the other sliding bearings of the same base whose ê·v_t would
+reach zero within this time (s) at their present deceleration are decided with it
+(FPSBearings._reversals)."""
 MU_REF_MIN = 0.01
 """Floor of the friction coefficient in the unit u_ref of the stick state (see FPSBearings)."""
 
@@ -98,7 +104,8 @@ def fps_params(spec, weight_per_bearing_N: float, gravity_m_s2: float) -> list:
     u_ref = max(spec.mu, mu_slow, MU_REF_MIN) * weight_per_bearing_N / ks
     cs = 2.0 * STICK_DAMPING_RATIO * np.sqrt(ks * weight_per_bearing_N / gravity_m_s2)
     return [R, spec.mu, mu_slow, spec.velocity_scale_m_s, kn, cn, ks,
-            1.0 if spec.model == "SDM" else 0.0, 1.0 if spec.placement == "upward" else 0.0, u_ref, cs]
+            1.0 if spec.model == "SDM" else 0.0, 1.0 if spec.placement == "upward" else 0.0, u_ref, cs,
+            1.0 if spec.reversal == "coulomb" else 0.0]
 
 
 def fps_fastest_mode_rad_s(model) -> float:
@@ -158,13 +165,14 @@ class FPSBearings(BearingBank):
     """FPS bearings (LDM or SDM each) under the base body.
 
     Parameters per bearing: R (m), μ_fast, μ_slow, v_ref (m/s), k_n (N/m), c_n (N·s/m),
-    k_s (N/m), sdm (0/1), upward (0/1), u_ref (m, unit of the stick state), c_s (N·s/m).
+    k_s (N/m), sdm (0/1), upward (0/1), u_ref (m, unit of the stick state), c_s (N·s/m),
+    coulomb (0/1: FPSSpec.reversal, the decision at v = 0 of _reversals, or always stick).
     A batch (kinematics.copies): bearing k belongs to copy k // (nb/copies) and acts on that
     copy's base.  ``com_height_m``: height of the base body's centre
     of mass above the isolation plane (the bearing points are at −com_height_m in z)."""
 
     param_names = ("radius_m", "mu", "mu_slow", "v_ref_m_s", "k_n_N_per_m", "c_n_N_s_per_m",
-                   "k_stick_N_per_m", "sdm", "upward", "stick_unit_m", "c_stick_N_s_per_m")
+                   "k_stick_N_per_m", "sdm", "upward", "stick_unit_m", "c_stick_N_s_per_m", "coulomb")
     n_states_per_bearing = 4  # stick element e/u_ref (2, -), slip flag (0/1), SDM spring work
 
     def __init__(self, kinematics, positions_m, params, names=None, com_height_m: float = 0.0):
@@ -232,7 +240,7 @@ class FPSBearings(BearingBank):
         """Everything at one state: forces, rates, powers (see module docstring)."""
         g = self._geometry(state, P)
         T, Td = g["T"], g["Td"]
-        R, muf, mus, vref, kn, cn, ks, sdm, up, uref, cs = P.T
+        R, muf, mus, vref, kn, cn, ks, sdm, up, uref, cs, _ = P.T
         sdm = sdm > 0.5
         D = T.copy()
         D[:, 2] -= R
@@ -288,7 +296,7 @@ class FPSBearings(BearingBank):
     def _friction(self, T, Td, n, ddelta, N, z, P):
         """Tangential element at the contact: force f (nb,2) it carries in the tangent basis
         (b1, b2) (the slider gets −f), state rates, dissipated power (W), stored energy (J)."""
-        R, muf, mus, vref, kn, cn, ks, sdm, up, uref, cs = P.T
+        R, muf, mus, vref, kn, cn, ks, sdm, up, uref, cs, _ = P.T
         b1 = np.zeros((self.nb, 3))
         b1[:, 0] = 1.0
         b1 -= n[:, 0:1] * n
@@ -326,7 +334,7 @@ class FPSBearings(BearingBank):
         g = self._cache.Eval(context)[6]
         P = self.params(context)
         rough = _rough(P)
-        a = g["along"][rough & g["slip"] & (g["muN"] > 0.0)]
+        a = g["along"][rough & g["slip"] & (g["muN"] > 0.0) & (self._z(context)[0][:, 2] < 1.5)]
         b = ((g["muN"] - np.hypot(g["f_stick"][:, 0], g["f_stick"][:, 1])) / (P[:, 6] * P[:, 9]))
         b = b[rough & ~g["slip"]]
         return (float(a.min()) if a.size else 1.0), (float(b.min()) if b.size else 1.0)
@@ -351,19 +359,29 @@ class FPSBearings(BearingBank):
             return
         ks, uref = P[:, 6], P[:, 9]
         live = _rough(P)
-        to_stick = live & g["slip"] & (g["muN"] > 0.0) & (g["along"] <= 0.0)
+        reversing = g["slip"] & (z[:, 2] > 1.5)  # reversed while still moving the old way
+        to_stick = live & g["slip"] & ~reversing & (g["muN"] > 0.0) & (g["along"] <= 0.0)
         ft = np.hypot(g["f_stick"][:, 0], g["f_stick"][:, 1])
         to_slip = live & ~g["slip"] & (ft >= g["muN"] * (1.0 - 1e-9))
-        if not (np.any(to_stick) or np.any(to_slip)):
+        settled = reversing & (g["along"] > 0.0)
+        if not (np.any(to_stick) or np.any(to_slip) or np.any(settled)):
             return
         z = z.copy()
         en = np.hypot(g["e2"][:, 0], g["e2"][:, 1])
         work = np.sum(np.where(to_slip, 0.5 * ks * en ** 2, 0.0))
-        # slip -> stick: e = u_y·ê (just inside the circle, so the stick witness starts positive)
-        e_new = (g["uy"] * (1.0 - 1e-6) / np.maximum(en, 1e-300))[:, None] * g["e2"]
-        z[to_stick, :2] = e_new[to_stick] / uref[to_stick, None]
-        work -= np.sum(np.where(to_stick, 0.5 * ks * (g["uy"] * (1.0 - 1e-6)) ** 2, 0.0))
-        z[to_stick, 2] = 0.0
+        # slip -> stick, or (Karnopp-type, with a probe of the diagram) straight into the
+        # reversed slip; a stick starts with e = −α·u_y·ê (α = −1: the slip force kept, just
+        # inside the circle so that the stick witness starts positive)
+        reverse, alpha, decided = self._reversals(context, z, g, to_stick, P)
+        ehat = g["e2"] / np.maximum(en, 1e-300)[:, None]
+        stick = decided & ~reverse
+        a = np.clip(alpha, -(1.0 - 1e-6), 1.0 - 1e-6)
+        z[stick, :2] = (-a * g["uy"] / uref)[stick, None] * ehat[stick]
+        work -= np.sum(np.where(stick, 0.5 * ks * (a * g["uy"]) ** 2, 0.0))
+        z[stick, 2] = 0.0
+        z[reverse, :2] = -z[reverse, :2]
+        z[reverse, 2] = np.where(g["along"][reverse] > 0.0, 2.0, 1.0)  # 2: joined, not yet turned
+        z[settled, 2] = 1.0
         # stick -> slip: the slip starts along the stick force (spring + dashpot)
         fhat = g["f_stick"] / np.maximum(ft, 1e-300)[:, None]
         z[to_slip, :2] = (g["uy"][to_slip] / uref[to_slip])[:, None] * fhat[to_slip]
@@ -374,6 +392,137 @@ class FPSBearings(BearingBank):
         state.get_mutable_continuous_state().SetFromVector(x)
 
     _project_event = _switch_event  # the base class's per-step event
+
+    # ---- the decision at v_t = 0: stick or reverse (Karnopp-type) ------------------------
+    def attach_probe(self, probe):
+        """Let this bank evaluate the whole diagram's acceleration at slip → stick events
+        (a :class:`DiagramProbe` of the simulator it runs in; drakeiso.simulate.Runner does
+        this).  Without a probe of the running context, a slip → stick event always sticks."""
+        self._probes = [r for r in getattr(self, "_probes", []) if r() is not None] + [weakref.ref(probe)]
+
+    def _probe_for(self, context):
+        """The attached probe whose live context holds ``context`` (probes are held weakly:
+        they belong to their simulator's owner)."""
+        for ref in getattr(self, "_probes", ()):
+            p = ref()
+            if p is not None and self.GetMyContextFromRoot(p.root_context) is context:
+                return p
+        return None
+
+    def _reversals(self, context, z, g, cand, P):
+        """The decision at v_t = 0 for the bearings ``cand`` (sliding, ê·v_t just crossed 0):
+        (reverse, α, decided) — which of the ``decided`` bearings slide on in the reversed
+        direction s = −ê, and for those that stick the stick force −α·μN·ê to start with
+        (α per bearing; −1 keeps the slip force).
+
+        READING (the paper slides permanently and flips μN at v = 0; an exact Coulomb law
+        with stick–slip flips it too, unless the static friction can hold the slider).
+        Karnopp-type test with the whole diagram's acceleration (DiagramProbe):
+          * decided together: ``cand`` and the other sliding bearings of their copies whose
+            ê·v_t would reach 0 within REVERSAL_JOIN_TIME_S at their present deceleration
+            (the sliders under one base cross together, up to its tiny rocking velocity; one
+            at a time, the first would always "reverse" against the others' friction);
+          * every decided bearing is put into slip along s with the friction μ(0)·N opposing
+            it; those whose tangential acceleration then points along s (s·a_t > 0) reverse,
+            the others stick, and the test is repeated for the rest;
+          * when all of a copy's decided bearings stick, their stick forces start at the
+            force that holds them: s·a_t is affine in a common α with force α·μN·s on each
+            (α = −1: the slip force kept, +1: reversed); α is its least-squares zero,
+            clipped to the friction circle (the statically indeterminate split between the
+            bearings of one base is thus in proportion to μN).
+        A joined bearing that reverses while still moving the old way gets mode 2 (no
+        slip → stick test until its ê·v_t > 0).  Without this the stick spring carried the
+        friction from +μN to −μN over ~π/ω_s (7 ms at the default k_s) at every reversal,
+        and N lagged its jump by as long."""
+        alpha = -np.ones(self.nb)
+        reverse = np.zeros(self.nb, bool)
+        rest = cand & (P[:, 11] < 0.5)  # FPSSpec.reversal == "elastoplastic": they stick
+        cand = cand & ~rest
+        probe = self._probe_for(context) if np.any(cand) else None
+        if probe is None:
+            return reverse, alpha, cand | rest
+        uref = P[:, 9]
+        ehat = g["e2"] / np.maximum(np.hypot(g["e2"][:, 0], g["e2"][:, 1]), 1e-300)[:, None]
+        along_s = self._constrained_test(probe, context, z, g, cand, P, ehat)
+        others = (_rough(P) & g["slip"] & (g["muN"] > 0.0) & (z[:, 2] < 1.5) & ~cand
+                  & np.isin(self._copy_of, self._copy_of[cand]))
+        if np.any(others):
+            # (the constraint set of along_s does not change: the joined bearings slide)
+            cand = cand | (others & (g["along"] <= along_s(z) * REVERSAL_JOIN_TIME_S))
+
+        def trial(flip):
+            zz = z.copy()
+            zz[cand, :2] = (-alpha * g["uy"] / uref)[cand, None] * ehat[cand]
+            zz[cand, 2] = 0.0
+            zz[flip, :2] = (-g["uy"] / uref)[flip, None] * ehat[flip]
+            zz[flip, 2] = 1.0
+            return zz
+
+        flip = cand.copy()
+        first = None
+        while np.any(flip):
+            p = along_s(trial(flip))
+            first = p if first is None else first
+            if np.all(p[flip] > 0.0):
+                break
+            flip &= p > 0.0
+        reverse = flip
+        stops = [c for c in np.unique(self._copy_of[cand & ~reverse])
+                 if not np.any(reverse[(self._copy_of == c) & cand])]  # mixed: keep the slip force
+        p_old = along_s(trial(np.zeros(self.nb, bool))) if stops else None  # α = −1 everywhere
+        for c in stops:
+            mine = (self._copy_of == c) & cand
+            d = first[mine] - p_old[mine]  # first: every decided bearing reversed (α = +1)
+            if np.dot(d, d) > 0.0:
+                alpha[mine] = np.clip(-1.0 - 2.0 * np.dot(p_old[mine], d) / np.dot(d, d), -1.0, 1.0)
+        return reverse, alpha, cand | rest
+
+    def _constrained_test(self, probe, context, z, g, cand, P, ehat):
+        """s·a_t (m/s², s = −ê) per bearing as a function of trial bank states zz.
+
+        a_t = (the diagram's present tangential accelerations, DiagramProbe) + J_t·Δv̇, with
+        Δv̇ the response to the change of this bank's generalized force, M·Δv̇ = Δτ + Cᵀλ,
+        C·Δv̇ = 0.  C holds the normal rates of the bearings in contact and the tangential
+        rates of the sticking bearings not being decided (of the copies concerned): stiff
+        springs that settle within a few of their periods and carry the change, as the
+        exact constraints of the paper would.  Without C the friction moment's jump would
+        count as a rocking acceleration of the base: at the bearing points that is larger
+        than the sliding acceleration (Example 1: 2.3 against 0.29 m/s²)."""
+        x = self._state_port.Eval(context)
+        a0 = probe.tangential_acceleration(self, z)
+        M = probe.mass_matrix()
+        Jt, Jn = self._rate_jacobians(x, z, P)
+        mine = np.isin(self._copy_of, self._copy_of[cand])
+        stuck = mine & ~g["slip"] & _rough(P) & ~cand
+        C = np.vstack([Jn[mine & (g["N"] > 0.0)], Jt[stuck].reshape(-1, Jt.shape[2])])
+        tau0 = self._law(x, z, P)["tau"]
+
+        def along_s(zz):
+            y = np.linalg.solve(M, self._law(x, zz, P)["tau"] - tau0)
+            if C.size:
+                MiC = np.linalg.solve(M, C.T)
+                y = y - MiC @ np.linalg.lstsq(C @ MiC, C @ y, rcond=None)[0]
+            a = a0 + np.einsum("kij,j->ki", Jt, y)
+            return -(a[:, 0] * ehat[:, 0] + a[:, 1] * ehat[:, 1])
+
+        return along_s
+
+    def _rate_jacobians(self, x, z, P):
+        """J_t (nb, 2, nv): tangential slip velocity in (b₁, b₂) per generalized velocity, and
+        J_n (nb, nv): penetration rate δ̇ per generalized velocity, at the positions of the
+        plant state x (both are linear in v: exact by unit velocities)."""
+        nq, nv = self.kin.nq, self.kin.nv
+        xx = np.array(x, float)
+        xx[nq:] = 0.0
+        base = self._law(xx, z, P)
+        Jt, Jn = np.zeros((self.nb, 2, nv)), np.zeros((self.nb, nv))
+        for k in range(nv):
+            xx[nq + k] = 1.0
+            gk = self._law(xx, z, P)
+            Jt[:, :, k] = gk["v2"] - base["v2"]
+            Jn[:, k] = gk["ddelta"] - base["ddelta"]
+            xx[nq + k] = 0.0
+        return Jt, Jn
 
     # ---- initial conditions ------------------------------------------------------------
     def _stick_states(self, state, z, P):
@@ -510,6 +659,50 @@ class FPSBearings(BearingBank):
         plant.SetVelocities(plant_context, x[nq:])
         z = self._stick_states(x, z0, P)
         context.SetContinuousState(np.append(z.ravel(), 0.0))
+
+
+class DiagramProbe:
+    """The generalized acceleration of a running diagram at its live state, with trial
+    internal states of one FPS bank (FPSBearings._reversals).
+
+    ``root`` is the diagram a Simulator runs, ``root_context`` that simulator's context (the
+    one event handlers see), ``building`` the subsystem that exports
+    ``generalized_acceleration``.  Evaluations use a scratch context: the live one is
+    never changed."""
+
+    FD_STEP_S = 1e-6
+    """Time step (s) of the central difference that turns v̇ into the sliders' tangential
+    accelerations (it carries the velocity-product terms of the exact kinematics)."""
+
+    def __init__(self, root, root_context, building, plant):
+        self.root_context = root_context
+        self._scratch = root.CreateDefaultContext()
+        self._building, self._plant = building, plant
+        self._acc = building.GetOutputPort("generalized_acceleration")
+
+    def mass_matrix(self):
+        """The plant's mass matrix M(q) (kg, kg·m, kg·m²) at the live state."""
+        s = self._scratch
+        s.SetTimeStateAndParametersFrom(self.root_context)
+        return self._plant.CalcMassMatrix(self._plant.GetMyContextFromRoot(s))
+
+    def tangential_acceleration(self, bank, z_trial):
+        """(nb, 2) m/s²: slider-relative tangential accelerations in the tangent basis
+        (b₁, b₂) with bank state z_trial (nb, 4), everything else as in the live state."""
+        s = self._scratch
+        s.SetTimeStateAndParametersFrom(self.root_context)
+        bctx = bank.GetMyMutableContextFromRoot(s)
+        x_bank = bctx.get_continuous_state_vector().CopyToVector()
+        x_bank[: bank._nz] = np.ravel(z_trial)
+        bctx.SetContinuousState(x_bank)
+        vdot = self._acc.Eval(self._building.GetMyContextFromRoot(s))
+        pc = self._plant.GetMyContextFromRoot(s)
+        v = self._plant.GetVelocities(pc)
+        xdot = np.concatenate([self._plant.MapVelocityToQDot(pc, v), vdot])
+        x = self._plant.GetPositionsAndVelocities(pc)
+        P, h = bank.params(bctx), self.FD_STEP_S
+        v2 = [bank._law(x + sgn * h * xdot, z_trial, P)["v2"] for sgn in (1.0, -1.0)]
+        return (v2[0] - v2[1]) / (2.0 * h)
 
 
 # ---- post-processing -------------------------------------------------------------------

@@ -166,6 +166,13 @@ class FPSSpec:
     """Damping of the normal law as a ratio of critical for the bearing's vertical mode."""
     stick_stiffness_N_per_m: float = 0.0
     """Tangential stick-spring stiffness, N/m (0: the normal stiffness)."""
+    reversal: str = "coulomb"
+    """What happens when the slip velocity reaches zero.  ``coulomb``: Coulomb's law with
+    stick–slip, decided from the system's acceleration (the friction flips at once unless
+    the static friction holds the slider; drakeiso.bearings.fps, FPSBearings._reversals).
+    ``elastoplastic``: the slider always sticks first and the stick spring k_s carries the
+    friction through zero (an elastic–perfectly-plastic element, as OpenSees's friction
+    models and drakeiso.peers' scipy peer; it flips over ~π/ω_s, 7 ms at the defaults)."""
 
 
 @dc.dataclass
@@ -612,6 +619,8 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
                 raise InputError(file, f"{fld}.fps.model", "must be LDM or SDM")
             if b.fps.placement not in ("downward", "upward"):
                 raise InputError(file, f"{fld}.fps.placement", "must be downward or upward")
+            if b.fps.reversal not in ("coulomb", "elastoplastic"):
+                raise InputError(file, f"{fld}.fps.reversal", "must be coulomb or elastoplastic")
             if b.fps.mu_slow != -1.0 and not b.fps.mu_slow >= 0:
                 raise InputError(file, f"{fld}.fps.mu_slow", f"must be >= 0 (or -1), got {b.fps.mu_slow}")
             _positive(file, f"{fld}.fps.velocity_scale_m_s", b.fps.velocity_scale_m_s)
