@@ -32,9 +32,13 @@ Friction (Eq. 15) with REAL stick–slip, event-detected (Drake witness function
             towards the slip direction as the elastic–plastic flow does (rate |v_t|/u_y,
             bounded by 1/SLIP_TURN_TIME_S in 2-D sliding); straight sliding leaves it fixed.
   Transitions (witnesses, plus a per-step check as a safety net; in fixed-step runs only the
-  per-step check, see ``event_detection``): slip → stick when ê·v_t crosses 0 (e = u_y·ê);
-  stick → slip when |k_s·e + c_s·v_t| reaches μN (ê along that force).  The stored energy
-  ½k_s|e|² of the stick spring is booked at each switch, so the energy balance is exact.
+  per-step check, see ``event_detection``): when ê·v_t crosses 0, Coulomb's law decides
+  (FPSSpec.reversal = "coulomb", FPSBearings._reversals): the slider slides on in the
+  reversed direction at once if the system's acceleration with the friction flipped still
+  points that way, else it sticks with the stick force that holds it; "elastoplastic" always
+  sticks with e = u_y·ê (the spring then carries the friction through zero).  Stick → slip
+  when |k_s·e + c_s·v_t| reaches μN (ê along that force).  The stored energy ½k_s|e|² of the
+  stick spring is booked at each switch, so the energy balance is exact.
   μ(v) = μ_fast − (μ_fast − μ_slow)·exp(−|v_t|/v_ref); u_y = μN/k_s.  Defaults: k_s = k_n (the
   stick mode is then no faster than the normal mode), c_s = 2·ζ_s·sqrt(k_s·W_i/g) with
   ζ_s = STICK_DAMPING_RATIO.  READING: the stick state rotates with the tangent basis (its
@@ -108,14 +112,14 @@ def fps_params(spec, weight_per_bearing_N: float, gravity_m_s2: float) -> list:
             1.0 if spec.reversal == "coulomb" else 0.0]
 
 
-def fps_fastest_mode_rad_s(model) -> float:
-    """Highest circular frequency (rad/s) of the base riding on its FPS normal and stick
-    springs: vertical √(Σk_n/M), rocking √(Σk_n·r²/I) about x and y, tangential √(Σk_s/M),
-    with M and I of the base floor (the whole building when rigid).  0 without FPS.  A
-    fixed-step explicit integrator must keep ω·h ≲ 1.5 (RK3) or it goes unstable."""
+def fps_stiff_modes_rad_s(model) -> np.ndarray:
+    """Circular frequencies (rad/s) of the base riding on its FPS normal and stick springs:
+    vertical √(Σk_n/M), tangential √(Σk_s/M), rocking √(Σk_n·r²/I) about x and y (those with
+    a lever), with M and I of the base floor (the whole building when rigid).  Empty without
+    FPS."""
     fps = [b for b in model.bearings if b.fps is not None]
     if not fps:
-        return 0.0
+        return np.zeros(0)
     W_i = model.total_mass_kg * model.gravity_m_s2 / len(fps)
     base = model.floors[0]
     M = model.total_mass_kg if model.rigid else base.mass_kg
@@ -125,8 +129,15 @@ def fps_fastest_mode_rad_s(model) -> float:
     rows = np.array([fps_params(b.fps, W_i, model.gravity_m_s2) for b in fps])
     kn, ks = rows[:, 4], rows[:, 6]
     r = np.array([np.asarray(b.position_m, float) - base.com_m for b in fps])
-    w2 = [kn.sum() / M, ks.sum() / M, (kn * r[:, 1] ** 2).sum() / I[0], (kn * r[:, 0] ** 2).sum() / I[1]]
-    return float(np.sqrt(max(w2)))
+    w2 = np.array([kn.sum() / M, ks.sum() / M, (kn * r[:, 1] ** 2).sum() / I[0], (kn * r[:, 0] ** 2).sum() / I[1]])
+    return np.sqrt(w2[w2 > 0.0])
+
+
+def fps_fastest_mode_rad_s(model) -> float:
+    """Highest of fps_stiff_modes_rad_s (rad/s; 0 without FPS).  A fixed-step explicit
+    integrator must keep ω·h ≲ 1.5 (RK3) or it goes unstable."""
+    w = fps_stiff_modes_rad_s(model)
+    return float(w.max()) if w.size else 0.0
 
 
 _DOFS = ("x", "y", "z", "rz", "ry", "rx")
@@ -334,7 +345,7 @@ class FPSBearings(BearingBank):
         g = self._cache.Eval(context)[6]
         P = self.params(context)
         rough = _rough(P)
-        a = g["along"][rough & g["slip"] & (g["muN"] > 0.0) & (self._z(context)[0][:, 2] < 1.5)]
+        a = g["along"][rough & g["slip"] & (g["muN"] > 0.0)]
         b = ((g["muN"] - np.hypot(g["f_stick"][:, 0], g["f_stick"][:, 1])) / (P[:, 6] * P[:, 9]))
         b = b[rough & ~g["slip"]]
         return (float(a.min()) if a.size else 1.0), (float(b.min()) if b.size else 1.0)
@@ -350,8 +361,9 @@ class FPSBearings(BearingBank):
     def _switch_event(self, context, event, state):
         """Stick ↔ slip transitions (witness events, and a per-step check as a safety net).
         Stick → slip: the stored spring energy ½k_s|e|² is released (booked as dissipated)
-        and ê is set along the stick force k_s·e + c_s·v_t; slip → stick: e = u_y·ê (the
-        force stays μN·ê) and ½k_s·u_y² is taken back from the dissipated energy."""
+        and ê is set along the stick force k_s·e + c_s·v_t.  At ê·v_t = 0: reversal (ê → −ê,
+        still sliding) or stick with e = −α·u_y·ê (_reversals; α = −1 keeps the force μN·ê),
+        and ½k_s·(α·u_y)² is taken back from the dissipated energy."""
         P = self.params(context)
         z, x = self._z(context)
         g = self._cache.Eval(context)[6]
@@ -359,12 +371,10 @@ class FPSBearings(BearingBank):
             return
         ks, uref = P[:, 6], P[:, 9]
         live = _rough(P)
-        reversing = g["slip"] & (z[:, 2] > 1.5)  # reversed while still moving the old way
-        to_stick = live & g["slip"] & ~reversing & (g["muN"] > 0.0) & (g["along"] <= 0.0)
+        to_stick = live & g["slip"] & (g["muN"] > 0.0) & (g["along"] <= 0.0)
         ft = np.hypot(g["f_stick"][:, 0], g["f_stick"][:, 1])
         to_slip = live & ~g["slip"] & (ft >= g["muN"] * (1.0 - 1e-9))
-        settled = reversing & (g["along"] > 0.0)
-        if not (np.any(to_stick) or np.any(to_slip) or np.any(settled)):
+        if not (np.any(to_stick) or np.any(to_slip)):
             return
         z = z.copy()
         en = np.hypot(g["e2"][:, 0], g["e2"][:, 1])
@@ -380,8 +390,6 @@ class FPSBearings(BearingBank):
         work -= np.sum(np.where(stick, 0.5 * ks * (a * g["uy"]) ** 2, 0.0))
         z[stick, 2] = 0.0
         z[reverse, :2] = -z[reverse, :2]
-        z[reverse, 2] = np.where(g["along"][reverse] > 0.0, 2.0, 1.0)  # 2: joined, not yet turned
-        z[settled, 2] = 1.0
         # stick -> slip: the slip starts along the stick force (spring + dashpot)
         fhat = g["f_stick"] / np.maximum(ft, 1e-300)[:, None]
         z[to_slip, :2] = (g["uy"][to_slip] / uref[to_slip])[:, None] * fhat[to_slip]
@@ -430,8 +438,13 @@ class FPSBearings(BearingBank):
             (α = −1: the slip force kept, +1: reversed); α is its least-squares zero,
             clipped to the friction circle (the statically indeterminate split between the
             bearings of one base is thus in proportion to μN).
-        A joined bearing that reverses while still moving the old way gets mode 2 (no
-        slip → stick test until its ê·v_t > 0).  Without this the stick spring carried the
+        The flip rings the compliant normal and stick springs; their vibration velocity at
+        the bearing point (~Δa/ω) can exceed the new slip velocity for a few milliseconds, so
+        ê·v_t may cross 0 again: the decision is then taken again, and the flip back fails
+        (the constrained acceleration points the new way), so the bearing sticks with α
+        clipped to the force it had, breaking away as soon as the spring loads — the force
+        on the slider stays μN·s throughout (a joined bearing still moving the old way goes
+        the same way).  Without this the stick spring carried the
         friction from +μN to −μN over ~π/ω_s (7 ms at the default k_s) at every reversal,
         and N lagged its jump by as long."""
         alpha = -np.ones(self.nb)
@@ -444,7 +457,7 @@ class FPSBearings(BearingBank):
         uref = P[:, 9]
         ehat = g["e2"] / np.maximum(np.hypot(g["e2"][:, 0], g["e2"][:, 1]), 1e-300)[:, None]
         along_s = self._constrained_test(probe, context, z, g, cand, P, ehat)
-        others = (_rough(P) & g["slip"] & (g["muN"] > 0.0) & (z[:, 2] < 1.5) & ~cand
+        others = (_rough(P) & g["slip"] & (g["muN"] > 0.0) & ~cand
                   & np.isin(self._copy_of, self._copy_of[cand]))
         if np.any(others):
             # (the constraint set of along_s does not change: the joined bearings slide)
@@ -480,7 +493,8 @@ class FPSBearings(BearingBank):
     def _constrained_test(self, probe, context, z, g, cand, P, ehat):
         """s·a_t (m/s², s = −ê) per bearing as a function of trial bank states zz.
 
-        a_t = (the diagram's present tangential accelerations, DiagramProbe) + J_t·Δv̇, with
+        a_t = a₀ + J_t·Δv̇: a₀ the diagram's present tangential accelerations (DiagramProbe)
+        without the part of v̇ the constraints C take up (the stiff springs' own vibration),
         Δv̇ the response to the change of this bank's generalized force, M·Δv̇ = Δτ + Cᵀλ,
         C·Δv̇ = 0.  C holds the normal rates of the bearings in contact and the tangential
         rates of the sticking bearings not being decided (of the copies concerned): stiff
@@ -489,34 +503,41 @@ class FPSBearings(BearingBank):
         count as a rocking acceleration of the base: at the bearing points that is larger
         than the sliding acceleration (Example 1: 2.3 against 0.29 m/s²)."""
         x = self._state_port.Eval(context)
-        a0 = probe.tangential_acceleration(self, z)
+        a_now, vdot = probe.tangential_acceleration(self, z)
         M = probe.mass_matrix()
-        Jt, Jn = self._rate_jacobians(x, z, P)
         mine = np.isin(self._copy_of, self._copy_of[cand])
+        Jt, Jn = self._rate_jacobians(x, z, P, np.unique(self._it[mine]))
         stuck = mine & ~g["slip"] & _rough(P) & ~cand
         C = np.vstack([Jn[mine & (g["N"] > 0.0)], Jt[stuck].reshape(-1, Jt.shape[2])])
+        MiC = np.linalg.solve(M, C.T) if C.size else None
+
+        def settled(y):
+            """y with the part the constraints C take up removed (M-orthogonal projection)."""
+            return y if MiC is None else y - MiC @ np.linalg.lstsq(C @ MiC, C @ y, rcond=None)[0]
+
+        # the present acceleration without the stiff springs' own vibration
+        a0 = a_now - np.einsum("kij,j->ki", Jt, vdot - settled(vdot))
         tau0 = self._law(x, z, P)["tau"]
 
         def along_s(zz):
-            y = np.linalg.solve(M, self._law(x, zz, P)["tau"] - tau0)
-            if C.size:
-                MiC = np.linalg.solve(M, C.T)
-                y = y - MiC @ np.linalg.lstsq(C @ MiC, C @ y, rcond=None)[0]
+            y = settled(np.linalg.solve(M, self._law(x, zz, P)["tau"] - tau0))
             a = a0 + np.einsum("kij,j->ki", Jt, y)
             return -(a[:, 0] * ehat[:, 0] + a[:, 1] * ehat[:, 1])
 
         return along_s
 
-    def _rate_jacobians(self, x, z, P):
+    def _rate_jacobians(self, x, z, P, columns):
         """J_t (nb, 2, nv): tangential slip velocity in (b₁, b₂) per generalized velocity, and
         J_n (nb, nv): penetration rate δ̇ per generalized velocity, at the positions of the
-        plant state x (both are linear in v: exact by unit velocities)."""
+        plant state x (both are linear in v: exact by unit velocities).  Only the velocity
+        indices ``columns`` are filled (the bearings read their base's DOFs only, self._it;
+        index nv, an absent DOF, is skipped)."""
         nq, nv = self.kin.nq, self.kin.nv
         xx = np.array(x, float)
         xx[nq:] = 0.0
         base = self._law(xx, z, P)
         Jt, Jn = np.zeros((self.nb, 2, nv)), np.zeros((self.nb, nv))
-        for k in range(nv):
+        for k in (int(c) for c in columns if c < nv):
             xx[nq + k] = 1.0
             gk = self._law(xx, z, P)
             Jt[:, :, k] = gk["v2"] - base["v2"]
@@ -687,8 +708,9 @@ class DiagramProbe:
         return self._plant.CalcMassMatrix(self._plant.GetMyContextFromRoot(s))
 
     def tangential_acceleration(self, bank, z_trial):
-        """(nb, 2) m/s²: slider-relative tangential accelerations in the tangent basis
-        (b₁, b₂) with bank state z_trial (nb, 4), everything else as in the live state."""
+        """((nb, 2) m/s², v̇): slider-relative tangential accelerations in the tangent basis
+        (b₁, b₂) and the plant's generalized acceleration, with bank state z_trial (nb, 4),
+        everything else as in the live state."""
         s = self._scratch
         s.SetTimeStateAndParametersFrom(self.root_context)
         bctx = bank.GetMyMutableContextFromRoot(s)
@@ -702,7 +724,7 @@ class DiagramProbe:
         x = self._plant.GetPositionsAndVelocities(pc)
         P, h = bank.params(bctx), self.FD_STEP_S
         v2 = [bank._law(x + sgn * h * xdot, z_trial, P)["v2"] for sgn in (1.0, -1.0)]
-        return (v2[0] - v2[1]) / (2.0 * h)
+        return (v2[0] - v2[1]) / (2.0 * h), np.asarray(vdot)
 
 
 # ---- post-processing -------------------------------------------------------------------
