@@ -319,6 +319,14 @@ def test_bad_fps_parameters(tmp_path, kw, field):
     assert e.value.field == field and e.value.file == str(p)
 
 
+def test_bad_fps_reversal_rule(tmp_path):
+    p = _write(tmp_path, (-1.0, 1.0))
+    p.write_text(p.read_text().replace("radius_m: 1.0, mu: 0.0", "radius_m: 1.0, mu: 0.0, reversal: sideways", 1))
+    with pytest.raises(InputError) as e:
+        load_model(p)
+    assert e.value.field == "isolation.bearings[0].fps.reversal" and "coulomb or elastoplastic" in str(e.value)
+
+
 def test_bearings_that_do_not_carry_the_weight(tmp_path):
     p = _write(tmp_path, (2.0, 5.0))  # both on one side of the CM: bearing 1 in tension
     with pytest.raises(InputError) as e:
