@@ -141,12 +141,14 @@ def assert_matches_reference(d, duration, window_s=0.02, near_tol=0.10, v_eps_m_
     normal law (Drake) needs a few of its time constants to settle after it (``window_s``;
     test_friction_pointwise_with_a_stiff_normal_law shows the window closing as k_n grows),
     and the regularised reference turns its friction over |v| < v_eps, i.e. from
-    3·v_eps/|ẍ| before the crossing."""
+    3·v_eps/|ẍ| before the crossing (its own or, at a stop where it only creeps, Drake's)."""
     x_ref, N_ref, v_ref = reference_mu(duration, d["t"][1] - d["t"][0], v_eps_m_s, dt_s)
     assert np.max(np.abs(d["x"] - x_ref)) < 0.01 * np.max(np.abs(x_ref))
     dN = np.max(np.abs(d["N"] - N_ref), axis=1)
-    (tr, ar), (td, _) = reversals(d["t"], v_ref), reversals(d["t"], d["vx"])
-    start = np.concatenate([tr - 3.0 * v_eps_m_s / ar, td])
+    (tr, ar), (td, ad) = reversals(d["t"], v_ref), reversals(d["t"], d["vx"])
+    # Drake's crossings too: at the final stop the reference does not cross, it creeps at
+    # |v| < v_eps with its friction regularised, from 3·v_eps/|ẍ| before Drake's stop
+    start = np.concatenate([tr - 3.0 * v_eps_m_s / ar, td - 3.0 * v_eps_m_s / ad])
     stop = np.concatenate([tr, td]) + window_s
     near = np.any((d["t"][:, None] >= start[None, :]) & (d["t"][:, None] <= stop[None, :]), axis=1)
     assert np.max(dN[~near]) < 0.01 * np.max(N_ref)
