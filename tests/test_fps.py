@@ -211,7 +211,7 @@ def test_friction_holds_at_a_stop():
     assert not np.any(reverse) and np.all(decided)
     P = bank.params(bank.GetMyContextFromRoot(r.context))
     z_new = z.copy()
-    z_new[:, :2] = (-alpha * g["uy"] / P[:, 9])[:, None] * g["e2"] / np.hypot(g["e2"][:, 0], g["e2"][:, 1])[:, None]
+    z_new[:, :2] = bank._element_state(g, P, alpha)
     z_new[:, 2] = 0.0
     f_new = bank._law(xs, z_new, P)["F"][:, 0].sum()
     f_pend = bank._law(xs, z, P, friction=False)["F"][:, 0].sum()
@@ -264,7 +264,7 @@ def test_friction_pointwise_with_a_stiff_normal_law():
     output, x within 1 % of its peak and N1, N2 within 1 % of the peak of N.  The friction
     flips at v = 0 (the Karnopp-type decision, FPSBearings._reversals), so what is left at
     the jumps of N is the normal law's settling, ~3/(ζ_n·ω_n) ≈ 0.3 ms here.  Measured
-    (session 8): x 0.02 %, N 0.78 %; Drake 290 s, the reference 114 s.  At 300× one sample
+    (session 8, final code): x 0.023 %, N 0.77 %; Drake ~300 s, the reference 114 s.  At 300× one sample
     0.6 ms after the first jump is 1.9 % off; at the default k_n the settling takes ~10 ms
     (test_friction_matches_reference_and_sticks)."""
     r = Runner(stiff(model("ldm", mu=0.07), 1000.0), Excitation.impulse((2.0, 0.0)), SimulatorConfig(

@@ -383,10 +383,9 @@ class FPSBearings(BearingBank):
         # reversed slip; a stick starts with e = −α·u_y·ê (α = −1: the slip force kept, just
         # inside the circle so that the stick witness starts positive)
         reverse, alpha, decided = self._reversals(context, z, g, to_stick, P)
-        ehat = g["e2"] / np.maximum(en, 1e-300)[:, None]
         stick = decided & ~reverse
         a = np.clip(alpha, -(1.0 - 1e-6), 1.0 - 1e-6)
-        z[stick, :2] = (-a * g["uy"] / uref)[stick, None] * ehat[stick]
+        z[stick, :2] = self._element_state(g, P, a)[stick]
         work -= np.sum(np.where(stick, 0.5 * ks * (a * g["uy"]) ** 2, 0.0))
         z[stick, 2] = 0.0
         z[reverse, :2] = -z[reverse, :2]
@@ -402,6 +401,13 @@ class FPSBearings(BearingBank):
     _project_event = _switch_event  # the base class's per-step event
 
     # ---- the decision at v_t = 0: stick or reverse (Karnopp-type) ------------------------
+    @staticmethod
+    def _element_state(g, P, alpha):
+        """Stick-element state e/u_ref (nb, 2) whose force is −α·μN·ê, ê the present direction
+        of e (α = −1: the present slip force μN·ê, +1: its reverse)."""
+        ehat = g["e2"] / np.maximum(np.hypot(g["e2"][:, 0], g["e2"][:, 1]), 1e-300)[:, None]
+        return (-alpha * g["uy"] / P[:, 9])[:, None] * ehat
+
     def attach_probe(self, probe):
         """Let this bank evaluate the whole diagram's acceleration at slip → stick events
         (a :class:`DiagramProbe` of the simulator it runs in; drakeiso.simulate.Runner does
@@ -454,7 +460,6 @@ class FPSBearings(BearingBank):
         probe = self._probe_for(context) if np.any(cand) else None
         if probe is None:
             return reverse, alpha, cand | rest
-        uref = P[:, 9]
         ehat = g["e2"] / np.maximum(np.hypot(g["e2"][:, 0], g["e2"][:, 1]), 1e-300)[:, None]
         along_s = self._constrained_test(probe, context, z, g, cand, P, ehat)
         others = (_rough(P) & g["slip"] & (g["muN"] > 0.0) & ~cand
@@ -465,9 +470,9 @@ class FPSBearings(BearingBank):
 
         def trial(flip):
             zz = z.copy()
-            zz[cand, :2] = (-alpha * g["uy"] / uref)[cand, None] * ehat[cand]
+            zz[cand, :2] = self._element_state(g, P, alpha)[cand]
             zz[cand, 2] = 0.0
-            zz[flip, :2] = (-g["uy"] / uref)[flip, None] * ehat[flip]
+            zz[flip, :2] = self._element_state(g, P, np.ones(self.nb))[flip]
             zz[flip, 2] = 1.0
             return zz
 
@@ -503,8 +508,7 @@ class FPSBearings(BearingBank):
         count as a rocking acceleration of the base: at the bearing points that is larger
         than the sliding acceleration (Example 1: 2.3 against 0.29 m/s²)."""
         x = self._state_port.Eval(context)
-        a_now, vdot = probe.tangential_acceleration(self, z)
-        M = probe.mass_matrix()
+        a_now, vdot, M = probe.evaluate(self)
         mine = np.isin(self._copy_of, self._copy_of[cand])
         Jt, Jn = self._rate_jacobians(x, z, P, np.unique(self._it[mine]))
         stuck = mine & ~g["slip"] & _rough(P) & ~cand
@@ -683,8 +687,8 @@ class FPSBearings(BearingBank):
 
 
 class DiagramProbe:
-    """The generalized acceleration of a running diagram at its live state, with trial
-    internal states of one FPS bank (FPSBearings._reversals).
+    """The accelerations and mass matrix of a running diagram at its live state, for the
+    decision at v = 0 of an FPS bank (FPSBearings._reversals).
 
     ``root`` is the diagram a Simulator runs, ``root_context`` that simulator's context (the
     one event handlers see), ``building`` the subsystem that exports
@@ -701,30 +705,20 @@ class DiagramProbe:
         self._building, self._plant = building, plant
         self._acc = building.GetOutputPort("generalized_acceleration")
 
-    def mass_matrix(self):
-        """The plant's mass matrix M(q) (kg, kg·m, kg·m²) at the live state."""
+    def evaluate(self, bank):
+        """At the live state: the sliders' tangential accelerations (nb, 2) m/s² in the tangent
+        basis (b₁, b₂), the plant's generalized acceleration v̇ and its mass matrix M(q) (kg,
+        kg·m, kg·m²)."""
         s = self._scratch
         s.SetTimeStateAndParametersFrom(self.root_context)
-        return self._plant.CalcMassMatrix(self._plant.GetMyContextFromRoot(s))
-
-    def tangential_acceleration(self, bank, z_trial):
-        """((nb, 2) m/s², v̇): slider-relative tangential accelerations in the tangent basis
-        (b₁, b₂) and the plant's generalized acceleration, with bank state z_trial (nb, 4),
-        everything else as in the live state."""
-        s = self._scratch
-        s.SetTimeStateAndParametersFrom(self.root_context)
-        bctx = bank.GetMyMutableContextFromRoot(s)
-        x_bank = bctx.get_continuous_state_vector().CopyToVector()
-        x_bank[: bank._nz] = np.ravel(z_trial)
-        bctx.SetContinuousState(x_bank)
-        vdot = self._acc.Eval(self._building.GetMyContextFromRoot(s))
+        vdot = np.asarray(self._acc.Eval(self._building.GetMyContextFromRoot(s)))
         pc = self._plant.GetMyContextFromRoot(s)
-        v = self._plant.GetVelocities(pc)
-        xdot = np.concatenate([self._plant.MapVelocityToQDot(pc, v), vdot])
+        xdot = np.concatenate([self._plant.MapVelocityToQDot(pc, self._plant.GetVelocities(pc)), vdot])
         x = self._plant.GetPositionsAndVelocities(pc)
-        P, h = bank.params(bctx), self.FD_STEP_S
-        v2 = [bank._law(x + sgn * h * xdot, z_trial, P)["v2"] for sgn in (1.0, -1.0)]
-        return (v2[0] - v2[1]) / (2.0 * h), np.asarray(vdot)
+        bctx = bank.GetMyContextFromRoot(s)
+        z, P, h = bank._z(bctx)[0], bank.params(bctx), self.FD_STEP_S
+        v2 = [bank._law(x + sgn * h * xdot, z, P)["v2"] for sgn in (1.0, -1.0)]
+        return (v2[0] - v2[1]) / (2.0 * h), vdot, self._plant.CalcMassMatrix(pc)
 
 
 # ---- post-processing -------------------------------------------------------------------
