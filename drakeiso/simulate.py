@@ -25,6 +25,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drakeiso.diagram import IsolatedBuilding, MakeIsolatedBuildingDiagram, SetInitialState
 from drakeiso.io.model_file import BuildingModel
+from drakeiso.newmark import NewmarkBuilding, NewmarkConfig
 
 DEFAULT_CONFIG = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-6,
                                  max_step_size=0.01, use_error_control=True,
@@ -143,15 +144,104 @@ class Runner:
         self.sys = sys
         self.src = src
         self.config = config
-        self.simulator = Simulator(self.root)
-        ApplySimulatorConfig(config, self.simulator)
-        self.context = self.simulator.get_mutable_context()
-        if config.use_error_control:  # witness isolation needs it (drakeiso.bearings.fps)
-            self.context.SetAccuracy(config.accuracy)
+        self.newmark = None
+        if isinstance(config, NewmarkConfig):
+            # the continuous diagram holds the parameters and the initial state; the
+            # Newmark system steps it (drakeiso.newmark)
+            self.context = self.root.CreateDefaultContext()
+            self._build_newmark(config)
+        else:
+            self.simulator = Simulator(self.root)
+            ApplySimulatorConfig(config, self.simulator)
+            self.context = self.simulator.get_mutable_context()
+            if config.use_error_control:  # witness isolation needs it (drakeiso.bearings.fps)
+                self.context.SetAccuracy(config.accuracy)
         lay = self.building.layout
         # floors that move in the plan only: the dense output's derivative at the steps gives
         # v̇ for the sensors (see _sample_fast)
         self._plan_only = all(not ({"z", "rx", "ry"} & set(d)) for d in lay.body_dofs)
+
+    def _build_newmark(self, config):
+        ex = self.excitations[0]
+        gm = (ex.ground_time_s, ex.ground_acceleration_m_s2) if ex.kind == "ground_motion" else None
+        builder = DiagramBuilder()
+        self.newmark = builder.AddSystem(NewmarkBuilding(self.building, config, gm))
+        self.newmark.set_name("newmark_building")
+        src = ground_source(builder, ex)
+        builder.Connect(src.get_output_port(), self.newmark.GetInputPort("ground_acceleration"))
+        self._nm_root = builder.Build()
+        self._nm_src = src
+        self.simulator = Simulator(self._nm_root)
+        self._nm_ctx = self.newmark.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
+
+    def _run_newmark(self, duration_s, output_dt_s, energy):
+        """A run of the Newmark diagram, sampled at the output times as it goes (nothing
+        dense is kept, so a batch's memory does not grow with the number of steps)."""
+        b, nm, ctx = self.building, self.newmark, self._nm_ctx
+        if abs(output_dt_s / self.config.time_step_s - round(output_dt_s / self.config.time_step_s)) > 1e-9:
+            raise ValueError(f"output_dt_s = {output_dt_s} s is not a multiple of the Newmark step "
+                             f"{self.config.time_step_s} s")
+        self.simulator.get_mutable_context().SetTime(0.0)
+        set_initial_conditions(b, self.context, self.excitations)
+        nm.copy_parameters_from(self.context, ctx)
+        pc = b.plant.GetMyContextFromRoot(self.context)
+        z = [bank.GetMyContextFromRoot(self.context).get_continuous_state_vector().CopyToVector()[
+            : bank.nb * bank.n_states_per_bearing] for bank in nm.banks]
+        ex = self.excitations[0]
+        ag0 = ex.ground_acceleration_m_s2[0] if ex.kind == "ground_motion" else np.zeros(3)
+        nm.set_initial_state(ctx, b.plant.GetPositions(pc), b.plant.GetVelocities(pc), z, ag0)
+        nm.unconverged_steps = 0
+        self.simulator.Initialize()
+        n_out = int(np.floor(duration_s / output_dt_s + 1e-9)) + 1
+        times = np.arange(n_out) * output_dt_s
+        X = np.zeros((n_out, ctx.get_discrete_state_vector().size()))
+        nbp = sum(bank.nb for bank in nm.banks)
+        D, F, S = (np.zeros((n_out, nbp, 2)), np.zeros((n_out, nbp, 2)), np.zeros(n_out)) if energy else (None,) * 3
+        for i, t in enumerate(times):
+            if t > 0:
+                self.simulator.AdvanceTo(t)
+            X[i] = ctx.get_discrete_state_vector().CopyToVector()
+            if energy:
+                D[i], F[i], S[i] = nm.point_forces(ctx)
+        if nm.unconverged_steps:
+            import warnings
+            warnings.warn(f"Newmark: {nm.unconverged_steps} steps did not converge in "
+                          f"{self.config.max_iterations} Newton iterations", RuntimeWarning)
+        steps = int(round(duration_s / self.config.time_step_s))
+        if ex.kind == "ground_motion":
+            ag = np.column_stack([np.interp(times, ex.ground_time_s, ex.ground_acceleration_m_s2[:, j], right=0.0)
+                                  for j in range(3)])
+        else:
+            ag = np.zeros((n_out, 3))
+        nv = b.layout.nv
+        sens = b.sensors.model(X[:, :nv], X[:, nv:2 * nv], X[:, 2 * nv:3 * nv], ag)
+        bd, bf, en = {}, {}, {}
+        if energy:
+            for j, k in enumerate(b.banks):
+                sl = slice(nm._bpofs[j], nm._bpofs[j + 1])
+                bd[k], bf[k] = D[:, sl], F[:, sl]
+            en = self._newmark_energy(X, S)
+        names = b.model.sensor_names()
+        if b.layout.n_copies > 1:
+            names = [f"c{c}_{nm_}" for c in range(b.layout.n_copies) for nm_ in names]
+        return SimulationResult(times, names, sens, X[:, : 2 * nv], {k: bank.names for k, bank in b.banks.items()},
+                                bd, bf, en, ag, steps, steps)
+
+    def _newmark_energy(self, X, bearing_stored):
+        """Energy terms of a Newmark run (J): kinetic ½vᵀMv, the superstructure's ½qᵀKq, the
+        bearings' stored energy, and the dissipated and input work the steps booked."""
+        nm = self.newmark
+        nv, C = nm.nv, nm.C
+        Kb, _ = nm.linear_blocks(np.asarray(self._nm_ctx.get_numeric_parameter(nm._lam).get_value()).reshape(C, 2))
+        Q, V = X[:, :nv].reshape(len(X), C, -1), X[:, nv:2 * nv].reshape(len(X), C, -1)
+        kin = 0.5 * np.einsum("tci,cij,tcj->t", V, nm.Mb, V)
+        pot = 0.5 * np.einsum("tci,cij,tcj->t", Q, Kb, Q)
+        en = {"kinetic": kin, "potential": np.zeros(len(X)), "stiffness_stored": pot,
+              "bearing_stored": bearing_stored, "dissipated_total": X[:, -2], "input_ground": X[:, -1]}
+        en["mechanical"] = kin + pot + bearing_stored
+        en["input_total"] = en["mechanical"][0] + en["input_ground"]
+        en["balance_residual"] = en["mechanical"] + en["dissipated_total"] - en["input_total"]
+        return en
 
     @property
     def excitation(self):
@@ -167,6 +257,8 @@ class Runner:
     def run(self, duration_s: float, output_dt_s: float = 0.005, energy: bool = True) -> SimulationResult:
         """Integrate from the excitations' initial state; ``energy=False`` samples only the
         sensors and states (faster)."""
+        if self.newmark is not None:
+            return self._run_newmark(duration_s, output_dt_s, energy)
         ctx = self.context
         ctx.SetTime(0.0)
         ctx.SetContinuousState(np.zeros(ctx.num_continuous_states()))

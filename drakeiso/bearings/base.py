@@ -111,6 +111,17 @@ class BearingBank(LeafSystem):
         """Return (f (nb,2) force on the base N, zdot (nb, ns), power W, stored J)."""
         raise NotImplementedError
 
+    def elements(self, P):
+        """The law as generic plan elements (drakeiso.bearings.elements.Elements) for the
+        parameter table P, which the fixed-step kernel steps (drakeiso.newmark).  Kinds
+        without them run with the error-controlled integrators only."""
+        raise NotImplementedError(f"bearing kind {type(self).__name__} has no fixed-step form: "
+                                  "run it with an error-controlled integrator")
+
+    def stored_energy(self, d, z, P) -> float:
+        """Energy stored in the bearings at deformation d and internal state z (J)."""
+        return float(self._evaluate(d, np.zeros_like(d), z, P)[3])
+
     def _push_state(self, d0, P):
         """Internal state after a monotonic quasi-static push to deformation d0 (nb,2)."""
         return np.zeros((self.nb, self.n_states_per_bearing))

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from drakeiso.bearings.base import BearingBank
+from drakeiso.bearings.elements import FRICTION, Elements
 from drakeiso.bearings.plasticity import epp_evaluate, epp_monotonic_push, epp_project_with_slip
 
 
@@ -53,6 +54,13 @@ class FrictionBearings(BearingBank):
         Ff, Ff_rate = self.friction_force(d, ddot, P)
         f, pdot, power, stored = epp_evaluate(d, ddot, z, ks, Ff / ks, Ff_rate / ks)
         return -f, pdot, np.sum(power), np.sum(stored)
+
+    def elements(self, P):
+        """Per bearing: one FRICTION element (stick stiffness k_s, slip force F_f(d, ḋ)) on [p]."""
+        F0, kr, ks, rho, vref = P.T
+        i = np.arange(self.nb)
+        return Elements.make(i, FRICTION, 2 * i, k_N_per_m=ks, F0_N=F0, k_r_N_per_m=kr, slow_to_fast=rho,
+                             v_ref_m_s=vref)
 
     def _project(self, d, ddot, z, P):
         Ff, _ = self.friction_force(d, ddot, P)

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from drakeiso.bearings.base import BearingBank
+from drakeiso.bearings.elements import ELASTIC, EPP, Elements
 from drakeiso.bearings.plasticity import epp_evaluate, epp_monotonic_push, epp_project_with_slip
 
 BHM_NO_SECOND_BREAK_M = 1.0e3
@@ -54,6 +55,15 @@ class HystereticBearings(BearingBank):
         f = k2[:, None] * d + f_el[:, 0] + f_el[:, 1]
         stored_total = stored.sum() + 0.5 * (k2 * (d[:, 0] ** 2 + d[:, 1] ** 2)).sum()
         return -f, pdot.reshape(self.nb, 4), power.sum(), stored_total
+
+    def elements(self, P):
+        """Per bearing: ELASTIC k2, EPP(k0 − k1, u_y) on state [p1], EPP(k1 − k2, u_B) on [p2]."""
+        k2, k, u = self._elements(P)
+        i = np.arange(self.nb)
+        return Elements.concatenate([
+            Elements.make(i, ELASTIC, k_N_per_m=k2),
+            Elements.make(i, EPP, 4 * i, k_N_per_m=k[:, 0], u_y_m=u[:, 0]),
+            Elements.make(i, EPP, 4 * i + 2, k_N_per_m=k[:, 1], u_y_m=u[:, 1])])
 
     def _project(self, d, ddot, z, P):
         _, k, u = self._elements(P)

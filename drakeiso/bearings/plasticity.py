@@ -74,3 +74,4 @@ def epp_monotonic_push(d, uy):
     dn = _norm(d)
     n = d / np.maximum(dn, 1e-300)[..., None]
     return np.maximum(dn - uy, 0.0)[..., None] * n
+

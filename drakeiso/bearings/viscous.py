@@ -16,3 +16,8 @@ class ViscousBearings(BearingBank):
         c = P[:, 0]
         f = -c[:, None] * ddot
         return f, np.zeros((self.nb, 0)), np.sum(c * np.sum(ddot * ddot, 1)), 0.0
+
+    def elements(self, P):
+        """Per bearing: one VISCOUS element c."""
+        from drakeiso.bearings.elements import VISCOUS, Elements
+        return Elements.make(np.arange(self.nb), VISCOUS, c_N_s_per_m=P[:, 0])

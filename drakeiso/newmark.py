@@ -1,0 +1,271 @@
+"""The fixed-step implicit scheme: Newmark's method with return mapping of the bearing laws.
+
+This is how the peers (OpenSees, SAP2000) step a hysteretic structure, written as a Drake
+``LeafSystem`` with one periodic discrete update per step h.  The building is the one of
+drakeiso.diagram (same plant, condensed stiffness, bearing banks and sensors); what differs
+is who integrates it:
+
+    M·a + C·v + K·q − τ_b(q, v, z) − G·a_g − τ_applied = 0        at t_{n+1}
+
+    q_{n+1} = q_n + h·v_n + h²·[(½ − β)·a_n + β·a_{n+1}]
+    v_{n+1} = v_n + h·[(1 − γ)·a_n + γ·a_{n+1}]                      (Newmark 1959)
+
+with M the plant's mass matrix, K = λk·K_c and C = a·K_c the condensed superstructure
+(Eq. 7 of Oliveto et al. (2017)), and τ_b the bearings' generalized force.  Each bank's
+``return_map`` ``elements`` (drakeiso.bearings.elements) are stepped by the compiled kernel
+(drakeiso.newmark_kernel): the radial return of the elastic–perfectly-plastic elements from
+the step-start state, so a sticking slider holds its anchor exactly and a yielding element
+carries exactly its yield force; Newton iterates on a_{n+1} with the Jacobian
+M + γh·(C + C_t) + βh²·(K + K_t), per copy of a batch.  γ = ½, β = ¼ (average
+acceleration) is unconditionally stable and adds no numerical damping.
+
+Scope: floors that move in the plan only (x, y, rz: the mass matrix is constant and the
+plant has no bias forces; checked at construction); bearing kinds with a return map
+(the banks with ``elements``: hysteretic BHM/THM/linear, friction CCFM/LCFM/μ(v), viscous).  FPS, TFP and Bouc–Wen
+bearings run with the error-controlled integrators.
+
+Inputs ``ground_acceleration`` (3, m/s²) and ``applied_force`` (nv; N, N·m) are read at
+the step start and held over the step (zero-order hold), unless the ground motion is given
+as samples at construction (``ground_motion``), when a_g(t_{n+1}) enters the end-of-step
+equilibrium as in the peers.  Outputs depend on the discrete state only.
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+
+from drakeiso import newmark_kernel as kernel
+from drakeiso.bearings.elements import Elements
+
+
+@dc.dataclass
+class NewmarkConfig:
+    """The fixed-step implicit scheme of drakeiso.newmark.
+
+    time_step_s: the step h (s).  gamma, beta: Newmark's constants (-; ½ and ¼, the average
+    acceleration method).  tolerance: Newton stops when the largest residual force is below
+    ``tolerance`` times the largest force of the step (-).  max_iterations: Newton
+    iterations per step before the step is reported as not converged."""
+
+    time_step_s: float = 0.001
+    gamma: float = 0.5
+    beta: float = 0.25
+    tolerance: float = 1e-9
+    max_iterations: int = 50
+
+    integration_scheme = "newmark"
+    use_error_control = False
+
+    @property
+    def max_step_size(self) -> float:
+        """The step (s), under the name SimulatorConfig uses."""
+        return self.time_step_s
+
+
+class NewmarkBuilding(LeafSystem):
+    """One building (or a batch of copies) stepped by :class:`NewmarkConfig`.
+
+    Discrete state: [q, v, a (the plant's nv each, plan DOFs: q = v order), each bank's
+    internal states, the dissipated and the input energy (J)].  Numeric parameters: each
+    bank's parameter table and plan arms, and [λk, λc] per copy (the layout of the
+    continuous diagram, so :meth:`copy_parameters_from` transfers a candidate).  Outputs
+    ``plant_state``, ``generalized_acceleration`` (a), ``sensor_accelerations`` and
+    ``<kind>_force`` / ``<kind>_deformation`` per bank (N on the base, m)."""
+
+    def __init__(self, building, config: NewmarkConfig = NewmarkConfig(), ground_motion=None):
+        super().__init__()
+        self.building, self.config = building, config
+        lay = building.layout
+        self.nv = nv = lay.nv
+        _check_scope(building)
+        self.banks, self.kinds = list(building.banks.values()), list(building.banks)
+        self._blocks(lay)
+        self.M = building.plant.CalcMassMatrix(building.plant.CreateDefaultContext())
+        self.Mb = np.ascontiguousarray(np.stack([self.M[c * self.nvc:(c + 1) * self.nvc, c * self.nvc:(c + 1) * self.nvc]
+                                                 for c in range(self.C)]))
+        self.G = lay.ground_force_matrix()
+        self._nz = [b.nb * b.n_states_per_bearing for b in self.banks]
+        self.nz = int(sum(self._nz))
+        self._zofs = np.concatenate([[0], np.cumsum(self._nz)]).astype(int)
+        self._bpofs = np.concatenate([[0], np.cumsum([b.nb for b in self.banks])]).astype(int)
+        self._xi = self.DeclareDiscreteState(BasicVector(np.zeros(3 * nv + self.nz + 2)))
+        self._p = [self.DeclareNumericParameter(BasicVector(np.zeros(b.nb * len(b.param_names)))) for b in self.banks]
+        self._arm = [self.DeclareNumericParameter(BasicVector(b.r.ravel())) for b in self.banks]
+        self._lam = self.DeclareNumericParameter(BasicVector(np.zeros(2 * self.C)))
+        st = building.stiffness
+        self._Kc = np.zeros((0, 0)) if st is None else np.ascontiguousarray(st.K, float)
+        self._cond = (np.zeros((self.C, 0), np.int64) if st is None else
+                      (lay.cond_v.reshape(self.C, -1) - (np.arange(self.C) * self.nvc)[:, None]).astype(np.int64))
+        self._table4 = bool(st is not None and st.table4)
+        self._ag_in = self.DeclareVectorInputPort("ground_acceleration", 3)
+        self._f_in = self.DeclareVectorInputPort("applied_force", nv)
+        self._ground = None if ground_motion is None else self._ground_samples(*ground_motion)
+        self._el = self.DeclareCacheEntry("elements", ValueProducer(allocate=lambda: AbstractValue.Make(None),
+                                                                    calc=self._calc_elements),
+                                          {self.all_parameters_ticket()})
+        self.DeclarePeriodicDiscreteUpdateEvent(config.time_step_s, 0.0, self._step)
+        xd = {self.xd_ticket()}
+        self.DeclareVectorOutputPort("plant_state", 2 * nv, lambda c, o: o.SetFromVector(self._x(c)[: 2 * nv]), xd)
+        self.DeclareVectorOutputPort("generalized_acceleration", nv,
+                                     lambda c, o: o.SetFromVector(self._x(c)[2 * nv: 3 * nv]), xd)
+        self.DeclareVectorOutputPort("sensor_accelerations", building.sensors.n, self._out_sensors,
+                                     {self.xd_ticket(), self.input_port_ticket(self._ag_in.get_index())})
+        pt = {self.xd_ticket(), self.all_parameters_ticket()}
+        for j, kind in enumerate(self.kinds):
+            nb = self.banks[j].nb
+            self.DeclareVectorOutputPort(f"{kind}_deformation", 2 * nb, lambda c, o, j=j: o.SetFromVector(
+                self.point_forces(c)[0][self._bpofs[j]:self._bpofs[j + 1]].ravel()), pt)
+            self.DeclareVectorOutputPort(f"{kind}_force", 2 * nb, lambda c, o, j=j: o.SetFromVector(
+                self.point_forces(c)[1][self._bpofs[j]:self._bpofs[j + 1]].ravel()), pt)
+        self.unconverged_steps = 0
+
+    # ---- construction ----------------------------------------------------------------
+    def _blocks(self, lay):
+        """Per-copy blocks of the velocity vector and the base's DOFs in them."""
+        self.C, self.nvc = lay.n_copies, lay.nv // lay.n_copies
+        for b, dofs in enumerate(lay.body_dofs):
+            c = b // lay.bodies_per_copy
+            if any(not c * self.nvc <= vi < (c + 1) * self.nvc for _, vi in dofs.values()):
+                raise NotImplementedError("copies of the batch do not occupy contiguous velocity blocks")
+        base = [[lay.body_dofs[c * lay.bodies_per_copy][d][1] - c * self.nvc
+                 if d in lay.body_dofs[c * lay.bodies_per_copy] else -1 for d in ("x", "y", "rz")]
+                for c in range(self.C)]
+        self.base_local = np.array(base, np.int64)
+        self.base_global = np.where(self.base_local >= 0, self.base_local + (np.arange(self.C) * self.nvc)[:, None], -1)
+
+    def _ground_samples(self, time_s, acc_m_s2):
+        h = self.config.time_step_s
+        t = np.arange(int(np.ceil(float(time_s[-1]) / h)) + 2) * h
+        return np.column_stack([np.interp(t, time_s, acc_m_s2[:, j], right=0.0) for j in range(3)])
+
+    def _calc_elements(self, context, value):
+        """The kernel's flat arrays for this context's parameters (cached on them)."""
+        parts, bp, arms, copy = [], [], [], []
+        for j, bank in enumerate(self.banks):
+            P = np.asarray(context.get_numeric_parameter(self._p[j]).get_value()).reshape(bank.nb, -1)
+            e = bank.elements(P)
+            e.state = np.where(e.state >= 0, e.state + self._zofs[j], -1)
+            e.bearing = e.bearing + self._bpofs[j]
+            parts.append(e)
+            arms.append(np.asarray(context.get_numeric_parameter(self._arm[j]).get_value()).reshape(bank.nb, 2))
+            copy.append(np.arange(bank.nb) // (bank.nb // self.C))
+        el = Elements.concatenate(parts)
+        bp_copy = np.concatenate(copy).astype(np.int64)
+        order = np.argsort(bp_copy[el.bearing], kind="stable")
+        start = np.searchsorted(bp_copy[el.bearing][order], np.arange(self.C + 1))
+        cols = tuple(np.ascontiguousarray(getattr(el, f)[order], dt) for f, dt in (
+            ("kind", np.int64), ("k_N_per_m", float), ("u_y_m", float), ("F0_N", float), ("k_r_N_per_m", float),
+            ("slow_to_fast", float), ("v_ref_m_s", float), ("c_N_s_per_m", float), ("state", np.int64)))
+        lam = np.asarray(context.get_numeric_parameter(self._lam).get_value()).reshape(self.C, 2).copy()
+        value.set_value(dict(start=start.astype(np.int64), bp_of=el.bearing[order].astype(np.int64),
+                             bp_r=np.ascontiguousarray(np.concatenate(arms)), bp_copy=bp_copy, cols=cols, lam=lam))
+
+    # ---- parameters ------------------------------------------------------------------
+    def copy_parameters_from(self, building_context, context):
+        """Write the continuous diagram's parameters (bank tables, arms, λk, λc of every
+        copy) from ``building_context`` (the root context of a diagram holding the
+        IsolatedBuilding) into this system's ``context``."""
+        for j, bank in enumerate(self.banks):
+            bc = bank.GetMyContextFromRoot(building_context)
+            context.get_mutable_numeric_parameter(self._p[j]).SetFromVector(bank.params(bc).ravel())
+            context.get_mutable_numeric_parameter(self._arm[j]).SetFromVector(bank.arms(bc).ravel())
+        st = self.building.stiffness
+        if st is not None:
+            sc = st.GetMyContextFromRoot(building_context)
+            context.get_mutable_numeric_parameter(self._lam).SetFromVector(
+                np.asarray(sc.get_numeric_parameter(st._p).get_value()))
+
+    # ---- state -----------------------------------------------------------------------
+    def _x(self, context):
+        return context.get_discrete_state_vector().CopyToVector()
+
+    def split(self, x):
+        """(q, v, a, [z per bank], [E_diss, E_in]) of a state vector."""
+        nv, z = self.nv, x[3 * self.nv: 3 * self.nv + self.nz]
+        zs = [z[self._zofs[j]:self._zofs[j + 1]].reshape(b.nb, -1) for j, b in enumerate(self.banks)]
+        return x[:nv], x[nv:2 * nv], x[2 * nv:3 * nv], zs, x[-2:]
+
+    def set_initial_state(self, context, q, v, z_list, ground_m_s2=np.zeros(3), applied_N=None):
+        """State [q, v, a0, z, 0, 0] with a0 from the equilibrium at t = 0:
+        M·a0 = τ_b(q, v, z) − (C·v + K·q) + G·a_g + τ_applied."""
+        x = np.concatenate([q, v, np.zeros(self.nv)] + [np.ravel(z) for z in z_list] + [np.zeros(2)])
+        context.get_mutable_discrete_state_vector().SetFromVector(x)
+        e = self._el.Eval(context)
+        _, f, _ = self._point_forces(x, e)
+        tau = np.zeros(self.nv)
+        for j, bank in enumerate(self.banks):
+            sl = slice(self._bpofs[j], self._bpofs[j + 1])
+            d, dd, rr = bank.kinematics(np.concatenate([q, v]), e["bp_r"][sl])
+            tau += bank.generalized_force(f[sl], rr)
+        Q, V = q.reshape(self.C, -1), v.reshape(self.C, -1)
+        Kb, Db = self.linear_blocks(e["lam"])
+        rhs = (self.G @ np.asarray(ground_m_s2, float) + (0 if applied_N is None else applied_N) + tau).reshape(self.C, -1)
+        rhs -= np.einsum("cij,cj->ci", Kb, Q) + np.einsum("cij,cj->ci", Db, V)
+        x[2 * self.nv: 3 * self.nv] = np.linalg.solve(self.Mb, rhs[..., None]).ravel()
+        context.get_mutable_discrete_state_vector().SetFromVector(x)
+
+    def linear_blocks(self, lam):
+        """Per-copy K = λk·K_c and C = a·K_c blocks (C, n, n) (N/m, N·s/m and rotational)."""
+        Kb, Db = np.zeros_like(self.Mb), np.zeros_like(self.Mb)
+        if self._Kc.size:
+            for c in range(self.C):
+                lk, lc = lam[c]
+                ix = np.ix_(self._cond[c], self._cond[c])
+                Kb[c][ix] = lk * self._Kc
+                Db[c][ix] = lc * lk * (lk if self._table4 else 1.0) * self._Kc
+        return Kb, Db
+
+    # ---- physics ---------------------------------------------------------------------
+    def _external(self, context, k, f_app):
+        """f_ext (nv) at step k: G·a_g + τ_applied."""
+        if self._ground is not None:
+            ag = self._ground[min(k, len(self._ground) - 1)]
+        else:
+            ag = self._ag_in.Eval(context)
+        f = self.G @ ag
+        return f if f_app is None else f + f_app
+
+    def _step(self, context, discrete_state):
+        cfg = self.config
+        x = self._x(context)
+        e = self._el.Eval(context)
+        f_app = self._f_in.Eval(context) if self._f_in.HasValue(context) else None
+        k = int(round(context.get_time() / cfg.time_step_s))
+        its = kernel.step(x, self.nv, self.nz, cfg.time_step_s, cfg.gamma, cfg.beta, cfg.tolerance, cfg.max_iterations,
+                          self.Mb, self._Kc, self._cond, e["lam"], self._table4, self.base_local, e["start"],
+                          e["bp_of"], e["bp_r"], *e["cols"], self._external(context, k, f_app),
+                          self._external(context, k + 1, f_app))
+        if its < 0:
+            self.unconverged_steps += 1
+        discrete_state.get_mutable_vector().SetFromVector(x)
+
+    def _point_forces(self, x, e):
+        return kernel.point_forces(x, self.nv, self.base_global, e["bp_copy"], e["bp_r"], e["bp_of"], *e["cols"])
+
+    def point_forces(self, context):
+        """(deformation (nbp, 2) m, force on the base (nbp, 2) N, stored energy J) of all
+        bearings (banks in order) at the context's state."""
+        return self._point_forces(self._x(context), self._el.Eval(context))
+
+    # ---- outputs ---------------------------------------------------------------------
+    def _out_sensors(self, context, out):
+        q, v, a, _, _ = self.split(self._x(context))
+        ag = self._ag_in.Eval(context) if self._ag_in.HasValue(context) else np.zeros(3)
+        out.SetFromVector(self.building.sensors.model(q, v, a, ag)[0])
+
+
+def _check_scope(building):
+    """NotImplementedError unless the floors move in the plan only and every bank has a
+    fixed-step form."""
+    lay = building.layout
+    if lay.nq != lay.nv or any({"z", "rx", "ry"} & set(d) for d in lay.body_dofs):
+        raise NotImplementedError("the Newmark scheme steps floors that move in the plan (x, y, rz) only; "
+                                  "use an error-controlled integrator for this model")
+    from drakeiso.bearings.base import BearingBank
+    for kind, bank in building.banks.items():
+        if type(bank).elements is BearingBank.elements:
+            raise NotImplementedError(f"bearing kind {kind!r} has no fixed-step form: "
+                                      "use an error-controlled integrator for this model")
