@@ -59,7 +59,9 @@ def _ground_excitation(args, duration):
 
 
 INTEGRATORS = {
-    # name: (Drake integration scheme, error-controlled)
+    # name: (scheme, error-controlled)
+    "auto": ("auto", False),
+    "newmark": ("newmark", False),
     "runge_kutta3": ("runge_kutta3", True),
     "runge_kutta5": ("runge_kutta5", True),
     "bogacki_shampine3": ("bogacki_shampine3", True),
@@ -67,9 +69,13 @@ INTEGRATORS = {
     "explicit_euler": ("explicit_euler", False),
     "semi_explicit_euler": ("semi_explicit_euler", False),
 }
-"""Integrators ``simulate --integrator`` accepts: Drake's explicit schemes.  The
-error-controlled ones take their step from ``--accuracy`` (up to ``--max-step``); the others
-step at exactly ``--max-step`` and have no error estimate."""
+"""Integrators ``simulate --integrator`` accepts.  ``newmark``: the fixed-step implicit
+scheme of drakeiso.newmark at ``--max-step`` (default 1 ms); ``auto`` (the default): newmark
+for every model it can step, else runge_kutta3 (drakeiso.simulate.default_config), and
+runge_kutta3 whenever ``--accuracy`` or ``--fixed-step`` is given.  The
+others are Drake's explicit schemes on the continuous diagram: the error-controlled ones take
+their step from ``--accuracy`` (up to ``--max-step``); the rest step at exactly
+``--max-step`` and have no error estimate."""
 INTEGRATOR_ALIASES = {"rk2": "runge_kutta2", "rk3": "runge_kutta3", "rk5": "runge_kutta5",
                       "bs3": "bogacki_shampine3", "euler": "explicit_euler"}
 REFUSED_INTEGRATORS = {
@@ -106,6 +112,16 @@ def simulator_config(args):
     from drakeiso.errors import warn_implausible
 
     scheme, controlled = resolve_integrator(args.integrator)
+    if scheme == "auto" and (args.accuracy is not None or getattr(args, "fixed_step", False)):
+        scheme, controlled = INTEGRATORS["runge_kutta3"]  # an accuracy or --fixed-step asks for RK3
+    if scheme in ("auto", "newmark"):
+        if args.accuracy is not None:
+            warn_implausible(None, "--accuracy", f"{scheme} steps at a fixed step: --accuracy is ignored")
+        if scheme == "auto" and args.max_step is None:
+            return None
+        from drakeiso.newmark import NewmarkConfig
+        from drakeiso.simulate import NEWMARK_STEP_S
+        return NewmarkConfig(time_step_s=NEWMARK_STEP_S if args.max_step is None else args.max_step)
     if getattr(args, "fixed_step", False):
         controlled = False
     max_step = DEFAULT_MAX_STEP_S if args.max_step is None else args.max_step
@@ -119,6 +135,25 @@ def simulator_config(args):
     acc = DEFAULT_ACCURACY if args.accuracy is None else args.accuracy
     return SimulatorConfig(integration_scheme=scheme, accuracy=acc, max_step_size=max_step,
                            use_error_control=controlled, publish_every_time_step=False)
+
+
+def _config_for(building, cfg, args):
+    """The run's config: ``auto`` resolved for this building; ``newmark`` refused (one line)
+    for a model it cannot step; the Newmark step made to divide the output interval."""
+    from drakeiso.newmark import NewmarkConfig, newmark_supported
+    from drakeiso.simulate import default_config
+    dt = 1.0 / args.output_rate
+    if cfg is None or (isinstance(cfg, NewmarkConfig) and args.integrator == "auto" and not newmark_supported(building)):
+        return default_config(building, dt)
+    if isinstance(cfg, NewmarkConfig):
+        if not newmark_supported(building):
+            raise InputError(args.model, "--integrator", "newmark cannot step this model (FPS, TFP or Bouc–Wen "
+                             "bearings, or vertical DOFs); use auto or runge_kutta3")
+        ratio = dt / cfg.time_step_s
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise InputError(None, "--max-step", f"the Newmark step {cfg.time_step_s:g} s must divide the output "
+                             f"interval {dt:g} s (1/--output-rate)")
+    return cfg
 
 
 def _warn_no_vertical(args, building) -> None:
@@ -149,7 +184,7 @@ def cmd_simulate(args) -> int:
     cfg = simulator_config(args)
     model = _apply_overrides(load_model(args.model), args)
     check_simulation_memory("--duration/--output-rate", model, args.duration, 1.0 / args.output_rate,
-                            cfg.max_step_size)
+                            0.001 if cfg is None else cfg.max_step_size)
     if args.release is not None:
         check_release_plausible("--release", model, args.release)
     if not args.duration > 0:
@@ -170,7 +205,8 @@ def cmd_simulate(args) -> int:
         exc = _ground_excitation(args, args.duration)
     building = MakeIsolatedBuildingDiagram(recording_model(model))
     _warn_no_vertical(args, building)
-    runner = Runner(building, exc, cfg)
+    cfg = _config_for(building, cfg, args)
+    runner = Runner(building, exc, cfg).prepare(1.0 / args.output_rate)
     magnification = args.view_magnification or 1.0
     meshcat = live = None
     if args.meshcat or args.html:
@@ -181,7 +217,7 @@ def cmd_simulate(args) -> int:
         meshcat = Meshcat()
         if args.meshcat:
             print(f"drakeiso: Meshcat at {meshcat.web_url()}", file=sys.stderr, flush=True)
-            live = LiveView(ViewerDiagram(building, meshcat, magnification), building.plant)
+            live = LiveView(ViewerDiagram(building, meshcat, magnification), runner.plant_state_of)
             runner.simulator.set_target_realtime_rate(args.realtime_rate)
     progress = Progress(f"simulate {model.name}", args.duration, "s")
     runner.simulator.set_monitor(simulator_monitor(progress, *([live] if live else [])))
@@ -366,9 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--rigid", action="store_true", help="rigid superstructure (stage-1 model)")
     s.add_argument("--lambda-k", type=float, help="stiffness multiplier λk (overrides the model file)")
     s.add_argument("--lambda-c", type=float, help="damping coefficient λc, s (overrides the model file)")
-    s.add_argument("--integrator", default="runge_kutta3",
+    s.add_argument("--integrator", default="auto",
                    help=f"one of {', '.join(INTEGRATORS)} (aliases {', '.join(INTEGRATOR_ALIASES)}; "
-                        "default runge_kutta3)")
+                        "default auto: newmark at 1 ms where it applies, else runge_kutta3)")
     s.add_argument("--accuracy", type=float, default=None,
                    help=f"error-control accuracy of the integrator (default {DEFAULT_ACCURACY:g}; "
                         "fixed-step integrators ignore it)")

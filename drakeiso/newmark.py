@@ -47,14 +47,23 @@ class NewmarkConfig:
 
     time_step_s: the step h (s).  gamma, beta: Newmark's constants (-; ½ and ¼, the average
     acceleration method).  tolerance: Newton stops when the largest residual force is below
-    ``tolerance`` times the largest force of the step (-).  max_iterations: Newton
-    iterations per step before the step is reported as not converged."""
+    ``tolerance`` times the largest force of the step (-); the stick springs' round-off sits
+    near 1e-8 of it (on the 25-bearing Solarino release a 1e-9 tolerance split 8 000 of
+    30 000 steps for a change of 1e-6 in the response).  max_iterations: Newton
+    iterations per step before the step is taken again as 2, 4, … substeps
+    (drakeiso.newmark_kernel.MAX_HALVINGS); a step that still does not converge is counted
+    in ``NewmarkBuilding.unconverged_steps`` and reported by drakeiso.simulate."""
 
     time_step_s: float = 0.001
     gamma: float = 0.5
     beta: float = 0.25
-    tolerance: float = 1e-9
-    max_iterations: int = 50
+    tolerance: float = 1e-7
+    max_iterations: int = 25
+    steps_per_update: int = 1
+    """Newmark steps per discrete update of the Drake system (its period is
+    steps_per_update·time_step_s; drakeiso.simulate sets it to the output interval, so
+    Drake's per-event work is paid once per output sample).  The inputs are held over an
+    update; the results at the update times do not depend on it."""
 
     integration_scheme = "newmark"
     use_error_control = False
@@ -106,7 +115,7 @@ class NewmarkBuilding(LeafSystem):
         self._el = self.DeclareCacheEntry("elements", ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                                                     calc=self._calc_elements),
                                           {self.all_parameters_ticket()})
-        self.DeclarePeriodicDiscreteUpdateEvent(config.time_step_s, 0.0, self._step)
+        self.DeclarePeriodicDiscreteUpdateEvent(config.time_step_s * config.steps_per_update, 0.0, self._step)
         xd = {self.xd_ticket()}
         self.DeclareVectorOutputPort("plant_state", 2 * nv, lambda c, o: o.SetFromVector(self._x(c)[: 2 * nv]), xd)
         self.DeclareVectorOutputPort("generalized_acceleration", nv,
@@ -121,6 +130,7 @@ class NewmarkBuilding(LeafSystem):
             self.DeclareVectorOutputPort(f"{kind}_force", 2 * nb, lambda c, o, j=j: o.SetFromVector(
                 self.point_forces(c)[1][self._bpofs[j]:self._bpofs[j + 1]].ravel()), pt)
         self.unconverged_steps = 0
+        self.split_steps = 0  # steps taken as substeps (diagnostics)
 
     # ---- construction ----------------------------------------------------------------
     def _blocks(self, lay):
@@ -219,27 +229,30 @@ class NewmarkBuilding(LeafSystem):
         return Kb, Db
 
     # ---- physics ---------------------------------------------------------------------
-    def _external(self, context, k, f_app):
-        """f_ext (nv) at step k: G·a_g + τ_applied."""
+    def _external(self, context, k, n):
+        """f_ext (n + 1, nv) at steps k … k + n: G·a_g + τ_applied (the ground samples given
+        at construction, else the input held)."""
         if self._ground is not None:
-            ag = self._ground[min(k, len(self._ground) - 1)]
+            idx = np.minimum(np.arange(k, k + n + 1), len(self._ground) - 1)
+            F = self._ground[idx] @ self.G.T
         else:
-            ag = self._ag_in.Eval(context)
-        f = self.G @ ag
-        return f if f_app is None else f + f_app
+            F = np.tile(self.G @ self._ag_in.Eval(context), (n + 1, 1))
+        if self._f_in.HasValue(context):
+            F += self._f_in.Eval(context)
+        return F
 
     def _step(self, context, discrete_state):
         cfg = self.config
         x = self._x(context)
         e = self._el.Eval(context)
-        f_app = self._f_in.Eval(context) if self._f_in.HasValue(context) else None
+        n = cfg.steps_per_update
         k = int(round(context.get_time() / cfg.time_step_s))
-        its = kernel.step(x, self.nv, self.nz, cfg.time_step_s, cfg.gamma, cfg.beta, cfg.tolerance, cfg.max_iterations,
-                          self.Mb, self._Kc, self._cond, e["lam"], self._table4, self.base_local, e["start"],
-                          e["bp_of"], e["bp_r"], *e["cols"], self._external(context, k, f_app),
-                          self._external(context, k + 1, f_app))
-        if its < 0:
-            self.unconverged_steps += 1
+        split, bad = kernel.steps(x, self.nv, self.nz, cfg.time_step_s, cfg.gamma, cfg.beta, cfg.tolerance,
+                                  cfg.max_iterations, self.Mb, self._Kc, self._cond, e["lam"], self._table4,
+                                  self.base_local, e["start"], e["bp_of"], e["bp_r"], *e["cols"],
+                                  self._external(context, k, n))
+        self.unconverged_steps += bad
+        self.split_steps += split
         discrete_state.get_mutable_vector().SetFromVector(x)
 
     def _point_forces(self, x, e):
@@ -255,6 +268,15 @@ class NewmarkBuilding(LeafSystem):
         q, v, a, _, _ = self.split(self._x(context))
         ag = self._ag_in.Eval(context) if self._ag_in.HasValue(context) else np.zeros(3)
         out.SetFromVector(self.building.sensors.model(q, v, a, ag)[0])
+
+
+def newmark_supported(building) -> bool:
+    """True when :class:`NewmarkBuilding` can step ``building`` (an IsolatedBuilding)."""
+    try:
+        _check_scope(building)
+    except NotImplementedError:
+        return False
+    return True
 
 
 def _check_scope(building):

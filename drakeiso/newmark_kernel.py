@@ -69,6 +69,136 @@ def _element(j, dx, dy, vx, vy, z, kind, k, uy, F0, kr, rho, vref, cc, zoff):
             kk * u * (en - u), dx - u * nx, dy - u * ny, 0.5 * kk * u * u)
 
 
+MAX_HALVINGS = 6
+"""A step whose Newton iteration does not converge (the stick–slip states of many sliders
+can cycle) is taken again as 2, 4, … 2^MAX_HALVINGS substeps, the external force
+interpolated linearly between the step's ends."""
+
+
+@numba.njit(cache=True)
+def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy, it, e0, e1, bp_of, bp_r,
+               kind, k, uy, F0, kr, rho, vref, cc, zoff, fa, fb, zold):
+    """One step h of one copy (DOFs o:o+n of q, v, a; elements e0:e1), in place.  fa, fb (n)
+    the external forces at its start and end.  Returns (converged, iterations, dissipated J,
+    input work J)."""
+    q0, v0, a0 = x[o:o + n].copy(), x[nv + o:nv + o + n].copy(), x[2 * nv + o:2 * nv + o + n].copy()
+    for j in range(e0, e1):
+        if zoff[j] >= 0:
+            zold[zoff[j]] = x[3 * nv + zoff[j]]
+            zold[zoff[j] + 1] = x[3 * nv + zoff[j] + 1]
+    qp = q0 + h * v0 + h * h * (0.5 - beta) * a0
+    vp = v0 + h * (1.0 - gamma) * a0
+    a = a0.copy()
+    q = np.zeros(n)
+    v = np.zeros(n)
+    r = np.zeros(n)
+    J = np.zeros((n, n))
+    bh2, gh = beta * h * h, gamma * h
+    X = Y = TH = XD = YD = THD = 0.0
+    converged = False
+    itn = 0
+    for itn in range(max_it + 1):
+        for i in range(n):
+            q[i] = qp[i] + bh2 * a[i]
+            v[i] = vp[i] + gh * a[i]
+        X = q[ix] if ix >= 0 else 0.0
+        Y = q[iy] if iy >= 0 else 0.0
+        TH = q[it] if it >= 0 else 0.0
+        XD = v[ix] if ix >= 0 else 0.0
+        YD = v[iy] if iy >= 0 else 0.0
+        THD = v[it] if it >= 0 else 0.0
+        tx, ty, tt = 0.0, 0.0, 0.0
+        Jb = np.zeros((3, 3))
+        scale = 0.0
+        for j in range(e0, e1):
+            b = bp_of[j]
+            dx, dy, vx, vy, rrx, rry = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
+            fx, fy, kxx, kxy, kyy, ct, w, pxn, pyn, st = _element(j, dx, dy, vx, vy, zold, kind, k, uy, F0,
+                                                                kr, rho, vref, cc, zoff)
+            tx -= fx
+            ty -= fy
+            tt -= rrx * fy - rry * fx
+            if zoff[j] >= 0:
+                x[3 * nv + zoff[j]] = pxn
+                x[3 * nv + zoff[j] + 1] = pyn
+            sxx, sxy, syy = bh2 * kxx + gh * ct, bh2 * kxy, bh2 * kyy + gh * ct
+            # Bᵀ S B with B = [[1, 0, −r'_y], [0, 1, r'_x]]
+            bx2 = -sxx * rry + sxy * rrx
+            by2 = -sxy * rry + syy * rrx
+            Jb[0, 0] += sxx
+            Jb[0, 1] += sxy
+            Jb[1, 0] += sxy
+            Jb[1, 1] += syy
+            Jb[0, 2] += bx2
+            Jb[2, 0] += bx2
+            Jb[1, 2] += by2
+            Jb[2, 1] += by2
+            Jb[2, 2] += -rry * bx2 + rrx * by2
+            scale = max(scale, abs(fx) + abs(fy))
+        for i in range(n):
+            s_i = -fb[i]
+            mi = 0.0
+            for jj in range(n):
+                mi += Mb_c[i, jj] * a[jj]
+                s_i += D[i, jj] * v[jj] + K[i, jj] * q[jj]
+            r[i] = s_i + mi
+            scale = max(scale, abs(fb[i]), abs(mi))
+        if ix >= 0:
+            r[ix] -= tx
+        if iy >= 0:
+            r[iy] -= ty
+        if it >= 0:
+            r[it] -= tt
+        rmax = 0.0
+        for i in range(n):
+            rmax = max(rmax, abs(r[i]))
+        if rmax <= tol * max(scale, 1e-300):
+            converged = True
+            break
+        if itn == max_it:
+            break
+        for i in range(n):
+            for jj in range(n):
+                J[i, jj] = Mb_c[i, jj] + gh * D[i, jj] + bh2 * K[i, jj]
+        idx = (ix, iy, it)
+        for p_ in range(3):
+            if idx[p_] < 0:
+                continue
+            for s_ in range(3):
+                if idx[s_] >= 0:
+                    J[idx[p_], idx[s_]] += Jb[p_, s_]
+        a = a - np.linalg.solve(J, r)
+    # energy over the step: slip work, superstructure damping, external work (trapezoid)
+    diss, inp = 0.0, 0.0
+    X0 = q0[ix] if ix >= 0 else 0.0
+    Y0 = q0[iy] if iy >= 0 else 0.0
+    T0 = q0[it] if it >= 0 else 0.0
+    XD0 = v0[ix] if ix >= 0 else 0.0
+    YD0 = v0[iy] if iy >= 0 else 0.0
+    TD0 = v0[it] if it >= 0 else 0.0
+    for j in range(e0, e1):
+        b = bp_of[j]
+        if zoff[j] >= 0:
+            dx, dy, vx, vy, rrx, rry = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
+            u = _yield(kind[j], k[j], uy[j], F0[j], kr[j], rho[j], vref[j], np.sqrt(dx * dx + dy * dy),
+                       np.sqrt(vx * vx + vy * vy))
+            zo = 3 * nv + zoff[j]
+            diss += k[j] * u * np.hypot(x[zo] - zold[zoff[j]], x[zo + 1] - zold[zoff[j] + 1])
+        elif kind[j] == VISCOUS:
+            dx, dy, vx, vy, _, _ = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
+            dx0, dy0, vx0, vy0, _, _ = _point(X0, Y0, T0, XD0, YD0, TD0, bp_r[b, 0], bp_r[b, 1])
+            diss += cc[j] * (0.5 * (vx0 + vx) * (dx - dx0) + 0.5 * (vy0 + vy) * (dy - dy0))
+    for i in range(n):
+        dq = q[i] - q0[i]
+        for jj in range(n):
+            diss += 0.5 * D[i, jj] * (v0[jj] + v[jj]) * dq
+        inp += 0.5 * (fa[i] + fb[i]) * dq
+        x[o + i] = q[i]
+        x[nv + o + i] = v[i]
+        x[2 * nv + o + i] = a[i]
+    return converged, itn, diss, inp
+
+
 @numba.njit(cache=True)
 def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base, el_start, bp_of,
          bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, fext0, fext1):
@@ -78,23 +208,20 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
     (a = λc·λk² if ``table4`` else λc·λk); base (C, 3) local indices of the base's x, y, rz
     (−1 absent); elements el_start[c]:el_start[c+1] belong to copy c, at the bearing points
     bp_of (arms bp_r (nbp, 2) m); fext0, fext1 (nv) the external forces at the step start
-    and end (N, N·m).  Returns the Newton iterations of the worst copy, negative if a copy did
-    not converge."""
+    and end (N, N·m).  Returns the number of substeps the worst copy needed (1: none),
+    negative if a copy did not converge even at 2^MAX_HALVINGS substeps."""
     C, n = Mb.shape[0], Mb.shape[1]
     m = Kc.shape[0]
     zold = x[3 * nv: 3 * nv + nz].copy()
-    worst = 0
+    worst = 1
     ok = True
     diss, inp = 0.0, 0.0
     K = np.zeros((n, n))
     D = np.zeros((n, n))
-    J = np.zeros((n, n))
-    r = np.zeros(n)
-    q = np.zeros(n)
-    v = np.zeros(n)
+    fa = np.zeros(n)
+    fb = np.zeros(n)
     for c in range(C):
         o = c * n
-        q0, v0, a0 = x[o:o + n].copy(), x[nv + o:nv + o + n].copy(), x[2 * nv + o:2 * nv + o + n].copy()
         K[:, :] = 0.0
         D[:, :] = 0.0
         if m > 0:
@@ -104,119 +231,34 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
                 for jj in range(m):
                     K[cond[c, i], cond[c, jj]] = lk * Kc[i, jj]
                     D[cond[c, i], cond[c, jj]] = ad * Kc[i, jj]
-        qp = q0 + h * v0 + h * h * (0.5 - beta) * a0
-        vp = v0 + h * (1.0 - gamma) * a0
-        a = a0.copy()
-        bh2, gh = beta * h * h, gamma * h
         ix, iy, it = base[c, 0], base[c, 1], base[c, 2]
         e0, e1 = el_start[c], el_start[c + 1]
-        converged = False
-        for itn in range(max_it + 1):
-            for i in range(n):
-                q[i] = qp[i] + bh2 * a[i]
-                v[i] = vp[i] + gh * a[i]
-            X = q[ix] if ix >= 0 else 0.0
-            Y = q[iy] if iy >= 0 else 0.0
-            TH = q[it] if it >= 0 else 0.0
-            XD = v[ix] if ix >= 0 else 0.0
-            YD = v[iy] if iy >= 0 else 0.0
-            THD = v[it] if it >= 0 else 0.0
-            tx, ty, tt = 0.0, 0.0, 0.0
-            Jb = np.zeros((3, 3))
-            scale = 0.0
-            for j in range(e0, e1):
-                b = bp_of[j]
-                dx, dy, vx, vy, rrx, rry = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
-                fx, fy, kxx, kxy, kyy, ct, w, pxn, pyn, st = _element(j, dx, dy, vx, vy, zold, kind, k, uy, F0,
-                                                                    kr, rho, vref, cc, zoff)
-                tx -= fx
-                ty -= fy
-                tt -= rrx * fy - rry * fx
-                if zoff[j] >= 0:
-                    x[3 * nv + zoff[j]] = pxn
-                    x[3 * nv + zoff[j] + 1] = pyn
-                sxx, sxy, syy = bh2 * kxx + gh * ct, bh2 * kxy, bh2 * kyy + gh * ct
-                # Bᵀ S B with B = [[1, 0, −r'_y], [0, 1, r'_x]]
-                bx0, bx2 = sxx * 1.0, -sxx * rry + sxy * rrx
-                by1, by2 = syy, -sxy * rry + syy * rrx
-                Jb[0, 0] += sxx
-                Jb[0, 1] += sxy
-                Jb[1, 0] += sxy
-                Jb[1, 1] += syy
-                Jb[0, 2] += bx2
-                Jb[2, 0] += bx2
-                Jb[1, 2] += by2
-                Jb[2, 1] += by2
-                Jb[2, 2] += -rry * bx2 + rrx * by2
-                scale = max(scale, abs(fx) + abs(fy))
-            for i in range(n):
-                s_i = -fext1[o + i]
-                for jj in range(n):
-                    s_i += Mb[c, i, jj] * a[jj] + D[i, jj] * v[jj] + K[i, jj] * q[jj]
-                r[i] = s_i
-                scale = max(scale, abs(fext1[o + i]))
-                mi = 0.0
-                for jj in range(n):
-                    mi += Mb[c, i, jj] * a[jj]
-                scale = max(scale, abs(mi))
-            if ix >= 0:
-                r[ix] -= tx
-            if iy >= 0:
-                r[iy] -= ty
-            if it >= 0:
-                r[it] -= tt
-            rmax = 0.0
-            for i in range(n):
-                rmax = max(rmax, abs(r[i]))
-            if rmax <= tol * max(scale, 1e-300):
-                converged = True
-                worst = max(worst, itn)
+        saved = x.copy()
+        n_sub = 1
+        for level in range(MAX_HALVINGS + 1):
+            n_sub = 2 ** level
+            if level > 0:
+                x[:] = saved
+            d_c, i_c, good = 0.0, 0.0, True
+            for s_ in range(n_sub):
+                for i in range(n):
+                    fa[i] = fext0[o + i] + (fext1[o + i] - fext0[o + i]) * s_ / n_sub
+                    fb[i] = fext0[o + i] + (fext1[o + i] - fext0[o + i]) * (s_ + 1) / n_sub
+                conv, _, dd, di = _copy_step(x, nv, nz, o, n, h / n_sub, gamma, beta, tol, max_it, Mb[c], K, D,
+                                             ix, iy, it, e0, e1, bp_of, bp_r, kind, k, uy, F0, kr, rho, vref,
+                                             cc, zoff, fa, fb, zold)
+                d_c += dd
+                i_c += di
+                if not conv:
+                    good = False
+                    break
+            if good:
                 break
-            if itn == max_it:
-                break
-            for i in range(n):
-                for jj in range(n):
-                    J[i, jj] = Mb[c, i, jj] + gh * D[i, jj] + bh2 * K[i, jj]
-            idx = (ix, iy, it)
-            for p_ in range(3):
-                if idx[p_] < 0:
-                    continue
-                for s_ in range(3):
-                    if idx[s_] >= 0:
-                        J[idx[p_], idx[s_]] += Jb[p_, s_]
-            a = a - np.linalg.solve(J, r)
-        if not converged:
+        if not good:
             ok = False
-            worst = max(worst, max_it)
-        # energy over the step: slip work, superstructure damping, external work (trapezoid)
-        for j in range(e0, e1):
-            if zoff[j] >= 0:
-                b = bp_of[j]
-                kd = kind[j]
-                dx, dy, vx, vy, rrx, rry = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
-                u = _yield(kd, k[j], uy[j], F0[j], kr[j], rho[j], vref[j], np.sqrt(dx * dx + dy * dy),
-                           np.sqrt(vx * vx + vy * vy))
-                zo = 3 * nv + zoff[j]
-                diss += k[j] * u * np.hypot(x[zo] - zold[zoff[j]], x[zo + 1] - zold[zoff[j] + 1])
-            elif kind[j] == VISCOUS:
-                b = bp_of[j]
-                dx, dy, vx, vy, _, _ = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
-                X0 = q0[ix] if ix >= 0 else 0.0
-                Y0 = q0[iy] if iy >= 0 else 0.0
-                T0 = q0[it] if it >= 0 else 0.0
-                XD0 = v0[ix] if ix >= 0 else 0.0
-                YD0 = v0[iy] if iy >= 0 else 0.0
-                TD0 = v0[it] if it >= 0 else 0.0
-                dx0, dy0, vx0, vy0, _, _ = _point(X0, Y0, T0, XD0, YD0, TD0, bp_r[b, 0], bp_r[b, 1])
-                diss += cc[j] * (0.5 * (vx0 + vx) * (dx - dx0) + 0.5 * (vy0 + vy) * (dy - dy0))
-        for i in range(n):
-            dq = q[i] - q0[i]
-            for jj in range(n):
-                diss += 0.5 * D[i, jj] * (v0[jj] + v[jj]) * dq
-            inp += 0.5 * (fext0[o + i] + fext1[o + i]) * dq
-            x[o + i] = q[i]
-            x[nv + o + i] = v[i]
-            x[2 * nv + o + i] = a[i]
+        worst = max(worst, n_sub)
+        diss += d_c
+        inp += i_c
     x[3 * nv + nz] += diss
     x[3 * nv + nz + 1] += inp
     return worst if ok else -worst
@@ -259,3 +301,19 @@ def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho
         f[b, 1] -= fy
         stored += st
     return d, f, stored
+
+
+@numba.njit(cache=True)
+def steps(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base, el_start, bp_of,
+          bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, F):
+    """len(F) − 1 consecutive :func:`step` calls; F (n + 1, nv) the external forces at the
+    step ends.  Returns (split steps, unconverged steps)."""
+    n_split, n_bad = 0, 0
+    for s in range(F.shape[0] - 1):
+        r = step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base, el_start, bp_of,
+                 bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, F[s], F[s + 1])
+        if r < 0:
+            n_bad += 1
+        elif r > 1:
+            n_split += 1
+    return n_split, n_bad

@@ -1,10 +1,16 @@
 """Run the building diagram: release tests, velocity impulses and ground motions.
 
-Integration uses Drake's error-controlled integrators (``SimulatorConfig``; default RK3 at
-accuracy 1e-6) with *dense output*: nothing forces steps at the output rate; the outputs
-(sensor accelerations, bearing forces, energies) are evaluated afterwards at the requested
-output times from the dense state trajectory.  The physics is the diagram's own
-(drakeiso.diagram; a plain ``Simulator`` gives the same results, docs/composition.md).
+Two ways to integrate, chosen by the config:
+  * :class:`drakeiso.newmark.NewmarkConfig`: the fixed-step implicit scheme (Newmark's
+    average acceleration with return mapping of the bearing laws), a discrete Drake system
+    sampled at the output times as it runs.  The default for every model it can step
+    (floors moving in the plan, bearings with a fixed-step form): :func:`default_config`.
+  * ``SimulatorConfig``: Drake's integrators on the continuous diagram (default RK3 at
+    accuracy 1e-6, :data:`CONTINUOUS_CONFIG`) with *dense output*: the outputs are
+    evaluated afterwards at the output times from the dense state trajectory.  FPS, TFP and
+    Bouc–Wen models, and any model whose floors have vertical DOFs, run this way.
+The physics is the diagram's own (drakeiso.diagram; a plain ``Simulator`` gives the same
+results, docs/composition.md).
 
 Excitations (initial states by drakeiso.diagram.SetInitialState):
   * ``release``: every floor displaced by u0 along a plan direction (the superstructure
@@ -30,6 +36,24 @@ from drakeiso.newmark import NewmarkBuilding, NewmarkConfig
 DEFAULT_CONFIG = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-6,
                                  max_step_size=0.01, use_error_control=True,
                                  publish_every_time_step=False)
+"""The continuous diagram's integrator when none is given and the Newmark scheme cannot step
+the model."""
+CONTINUOUS_CONFIG = DEFAULT_CONFIG
+NEWMARK_STEP_S = 0.001
+"""Default Newmark step (s): the peers' 1 ms.  On the 25-bearing Solarino release it is
+within 3e-4 (NRMSE of the sensor accelerations) of the same scheme at 0.1 ms and of scipy's
+RK45 at rtol 1e-8 (docs/benchmarks.md)."""
+
+
+def default_config(building, output_dt_s: float = 0.005):
+    """NewmarkConfig with the largest step ≤ NEWMARK_STEP_S that divides ``output_dt_s``
+    when the scheme can step ``building`` (drakeiso.newmark.newmark_supported), else
+    :data:`CONTINUOUS_CONFIG`."""
+    from drakeiso.newmark import newmark_supported
+    if not newmark_supported(building):
+        return CONTINUOUS_CONFIG
+    n = max(1, int(np.ceil(output_dt_s / NEWMARK_STEP_S - 1e-9)))
+    return NewmarkConfig(time_step_s=output_dt_s / n)
 
 
 @dc.dataclass
@@ -128,10 +152,18 @@ class Runner:
     source, the initial state of the excitations, dense output sampled at the output times,
     and the energy terms.  The context holds the config's accuracy for error-controlled
     configs only, so that fixed-step runs switch FPS stick–slip at step ends
-    (drakeiso.bearings.fps)."""
+    (drakeiso.bearings.fps).
 
-    def __init__(self, model: BuildingModel | IsolatedBuilding, excitation, config: SimulatorConfig = DEFAULT_CONFIG):
+    ``config``: a NewmarkConfig (the Newmark diagram steps the building; the continuous
+    diagram's context then holds only the parameters and the initial state), a
+    SimulatorConfig, or None for :func:`default_config` (the Newmark step is then chosen
+    again for each output interval)."""
+
+    def __init__(self, model: BuildingModel | IsolatedBuilding, excitation, config=None):
         self.building = model if isinstance(model, IsolatedBuilding) else MakeIsolatedBuildingDiagram(model)
+        self._auto = config is None
+        if config is None:
+            config = default_config(self.building)
         n = self.building.layout.n_copies
         self.excitations = list(excitation) if isinstance(excitation, (list, tuple)) else [excitation] * n
         if len(self.excitations) != n:
@@ -161,9 +193,17 @@ class Runner:
         # v̇ for the sensors (see _sample_fast)
         self._plan_only = all(not ({"z", "rx", "ry"} & set(d)) for d in lay.body_dofs)
 
-    def _build_newmark(self, config):
+    def _build_newmark(self, config, output_dt_s=None):
+        """The Newmark diagram; with ``output_dt_s`` one discrete update per output interval
+        (NewmarkConfig.steps_per_update).  The ground motion is handed over as samples (zeros
+        for releases and impulses), so a_g(t_{n+1}) enters each step's equilibrium."""
+        if output_dt_s is not None:
+            config = dc.replace(config, steps_per_update=int(round(output_dt_s / config.time_step_s)))
+        self._nm_update = config.steps_per_update
         ex = self.excitations[0]
-        gm = (ex.ground_time_s, ex.ground_acceleration_m_s2) if ex.kind == "ground_motion" else None
+        self._nm_ground = ex
+        gm = ((ex.ground_time_s, ex.ground_acceleration_m_s2) if ex.kind == "ground_motion"
+              else (np.array([0.0, 1.0]), np.zeros((2, 3))))
         builder = DiagramBuilder()
         self.newmark = builder.AddSystem(NewmarkBuilding(self.building, config, gm))
         self.newmark.set_name("newmark_building")
@@ -171,16 +211,48 @@ class Runner:
         builder.Connect(src.get_output_port(), self.newmark.GetInputPort("ground_acceleration"))
         self._nm_root = builder.Build()
         self._nm_src = src
+        old = getattr(self, "simulator", None)
         self.simulator = Simulator(self._nm_root)
+        if old is not None:  # a monitor or real-time rate set on the previous one carries over
+            if old.get_monitor() is not None:
+                self.simulator.set_monitor(old.get_monitor())
+            self.simulator.set_target_realtime_rate(old.get_target_realtime_rate())
         self._nm_ctx = self.newmark.GetMyMutableContextFromRoot(self.simulator.get_mutable_context())
+
+    def prepare(self, output_dt_s: float) -> "Runner":
+        """Build the simulator for runs sampled every ``output_dt_s`` (s) now, so that a
+        monitor or a real-time rate set on ``self.simulator`` afterwards is the one the run
+        uses (the Newmark diagram takes one discrete update per output interval)."""
+        if self.newmark is not None:
+            ratio = output_dt_s / self.config.time_step_s
+            if self._auto and abs(ratio - round(ratio)) > 1e-9:
+                self.config = default_config(self.building, output_dt_s)
+            if abs(output_dt_s / self.config.time_step_s - round(output_dt_s / self.config.time_step_s)) <= 1e-9 \
+                    and self._nm_update != int(round(output_dt_s / self.config.time_step_s)):
+                self._build_newmark(self.config, output_dt_s)
+        return self
+
+    def plant_state_of(self, root_context) -> np.ndarray:
+        """The plant state [q; v] in the root context of ``self.simulator`` (either diagram)."""
+        if self.newmark is not None:
+            return self.newmark.GetOutputPort("plant_state").Eval(self.newmark.GetMyContextFromRoot(root_context))
+        return self.building.plant.GetPositionsAndVelocities(self.building.plant.GetMyContextFromRoot(root_context))
 
     def _run_newmark(self, duration_s, output_dt_s, energy):
         """A run of the Newmark diagram, sampled at the output times as it goes (nothing
         dense is kept, so a batch's memory does not grow with the number of steps)."""
+        ratio = output_dt_s / self.config.time_step_s
+        if self._auto and abs(ratio - round(ratio)) > 1e-9:
+            self.config = default_config(self.building, output_dt_s)
+            self._build_newmark(self.config)
         b, nm, ctx = self.building, self.newmark, self._nm_ctx
         if abs(output_dt_s / self.config.time_step_s - round(output_dt_s / self.config.time_step_s)) > 1e-9:
             raise ValueError(f"output_dt_s = {output_dt_s} s is not a multiple of the Newmark step "
                              f"{self.config.time_step_s} s")
+        if self._nm_update != int(round(output_dt_s / self.config.time_step_s)) or not _same_ground(
+                self._nm_ground, self.excitations[0]):
+            self._build_newmark(self.config, output_dt_s)
+            nm, ctx = self.newmark, self._nm_ctx
         self.simulator.get_mutable_context().SetTime(0.0)
         set_initial_conditions(b, self.context, self.excitations)
         nm.copy_parameters_from(self.context, ctx)
@@ -373,7 +445,19 @@ class Runner:
                                 steps, nderiv)
 
 
+def _same_ground(a: Excitation, b: Excitation) -> bool:
+    """True when two excitations have the same ground-acceleration history (or none)."""
+    if (a.kind == "ground_motion") != (b.kind == "ground_motion"):
+        return False
+    return a.kind != "ground_motion" or (np.array_equal(a.ground_time_s, b.ground_time_s) and np.array_equal(
+        a.ground_acceleration_m_s2, b.ground_acceleration_m_s2))
+
+
 def simulate(model: BuildingModel, excitation: Excitation, duration_s: float,
-             output_dt_s: float = 0.005, config: SimulatorConfig = DEFAULT_CONFIG) -> SimulationResult:
-    """One run of ``model`` under ``excitation`` (see :class:`Runner`)."""
+             output_dt_s: float = 0.005, config=None) -> SimulationResult:
+    """One run of ``model`` under ``excitation`` (see :class:`Runner`; ``config`` None:
+    :func:`default_config`)."""
+    if config is None:
+        building = model if isinstance(model, IsolatedBuilding) else MakeIsolatedBuildingDiagram(model)
+        return Runner(building, excitation, default_config(building, output_dt_s)).run(duration_s, output_dt_s)
     return Runner(model, excitation, config).run(duration_s, output_dt_s)

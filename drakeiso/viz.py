@@ -202,10 +202,11 @@ def save_html(building, result, path, magnification: float = 1.0, meshcat=None) 
 
 class LiveView:
     """Simulator monitor that shows a running simulation: every ``period_s`` of simulated
-    time it publishes the plant state of the Runner's root context to the viewer."""
+    time it publishes the plant state of the Runner's root context to the viewer
+    (``state_of(root_context)`` -> [q; v], e.g. ``Runner.plant_state_of``)."""
 
-    def __init__(self, viewer: ViewerDiagram, plant, period_s: float = 1 / 32):
-        self.viewer, self.plant, self.period_s = viewer, plant, period_s
+    def __init__(self, viewer: ViewerDiagram, state_of, period_s: float = 1 / 32):
+        self.viewer, self.state_of, self.period_s = viewer, state_of, period_s
         self._next = 0.0
 
     def __call__(self, root_context) -> None:
@@ -213,5 +214,4 @@ class LiveView:
         if t + 1e-12 < self._next:
             return
         self._next = t + self.period_s
-        pc = self.plant.GetMyContextFromRoot(root_context)
-        self.viewer.show(t, self.plant.GetPositionsAndVelocities(pc))
+        self.viewer.show(t, self.state_of(root_context))

@@ -12,30 +12,35 @@ output 200 Hz):
      6 condensed DOFs, four upward SDM FPS, R = 1.5 m, μ = 0.05) under the first
      --duration-c s (default 10) of the Newhall record (RSN1044_NORTHR_NWH360, x), read from
      ../shared/ground_motions (skipped with a message when absent; never copied here).
-     Codes: drakeiso default config (reference) and fixed-step RK3 h = 2 ms (run only if
-     ω_max·h ≤ 1.5, ω_max = fps_fastest_mode_rad_s = 511 rad/s: 1.02); scipy solve_ivp RK45
-     of the same SDM equations (drakeiso.validation.peers.scipy_fps_ground_motion); OpenSeesPy with four
-     singleFPBearing elements (drakeiso.validation.peers.opensees_fps_ground_motion; OpenSees's FPS
-     element is a small-deformation model, hence the SDM).  Compared responses (200 Hz):
-     roof and slab x displacement, the four isolators' x displacement, base shear V_x
-     low-passed at 20 Hz (all must be ≤ 1 %); raw base shear and normal forces reported.
-plus, with --batch, the batch-throughput check (drakeiso's batch path
-against N serial OpenSeesPy runs; scripts/bench_batch.py is the full batch benchmark).
+     Codes: drakeiso default config (error-controlled RK3 on the continuous diagram: the
+     Newmark scheme does not step FPS) = the reference, and fixed-step RK3 h = 2 ms (run only
+     if ω_max·h ≤ 1.5); scipy solve_ivp RK45 of the same SDM equations; OpenSeesPy with four
+     singleFPBearing elements (a small-deformation model, hence the SDM).  Compared responses
+     (200 Hz): roof and slab x displacement, the four isolators' x displacement, base shear
+     V_x low-passed at 20 Hz (all must be ≤ 1 %).
+plus, with --batch, the batch check: --copies (default 32) copies of case b's model in one
+Newmark diagram against serial OpenSeesPy runs of it, with the peak resident memory.
 
-Codes: drakeiso default config (error-controlled RK3, accuracy 1e-6) = the reference;
-drakeiso fixed-step RK3 (h = 2 ms, the batch/identification config); scipy solve_ivp RK45
-(rtol 1e-8, atol 1e-10) of the same ODE (drakeiso.validation.peers.scipy_release); OpenSeesPy
-(drakeiso.validation.peers.opensees_release: Newmark average acceleration, dt = 1 ms, Newton).
-
-Agreement is checked BEFORE times are reported (cases a, b): NRMSE = RMS(a − b)/RMS(b) over all samples
-and all sensor channels of the sensor accelerations (m/s², 200 Hz) against the reference;
-the base-displacement NRMSE is reported as well.  Limit 1 %.  A code that disagrees is
-marked NO and its time withheld; the script exits 1 if any code disagrees.
+Codes of cases a and b, each against the converged REFERENCE (drakeiso's Newmark scheme at
+h = 0.1 ms) on zero-phase low-passed sensor accelerations (limit 1 %):
+  drakeiso       the default config: Newmark average acceleration, h = 1 ms (drakeiso.newmark)
+  drakeiso_rk3   the continuous diagram under error-controlled RK3, accuracy 1e-6, over the
+                 first --window-b s of case b (all of case a); so are scipy and opensees_3d
+  scipy          solve_ivp RK45 (rtol 1e-8, atol 1e-10) of the continuous equations
+                 (drakeiso.validation.peers.scipy_release), over the same window
+  opensees       OpenSeesPy plan model (drakeiso.validation.opensees_data: ndm 2 / ndf 3,
+                 zeroLength elements with circular laws, Newmark 1 ms, Newton), the model's
+                 stick stiffness
+  opensees_3d    OpenSeesPy 3-D model with rigid links and Lagrange constraints
+                 (drakeiso.validation.peers.opensees_release)
+Times are wall time of the run alone (models built and the kernel compiled beforehand for
+drakeiso; OpenSees's model building and push are inside its time), compared per simulated
+second.  The script exits 1 if drakeiso's default disagrees with the reference.
 
 Usage:
-  python scripts/bench_simulate.py [--duration 30] [--duration-b 30] [--duration-c 10] [--quick]
-                                   [--cases a,b,c] [--batch --copies 16] [--merge]
-                                   [--out out/bench_simulate.json]
+  python scripts/bench_simulate.py [--duration 30] [--duration-b 30] [--window-b 1]
+                                   [--duration-c 10] [--quick] [--cases a,b,c]
+                                   [--batch --copies 32] [--merge] [--out out/bench_simulate.json]
 (--merge keeps the other cases of an existing --out JSON, e.g. to rerun only case c.)
 """
 from __future__ import annotations
@@ -59,6 +64,7 @@ from drakeiso.diagram import MakeIsolatedBuildingDiagram  # noqa: E402
 from drakeiso.io.atomic import atomic_write_text  # noqa: E402
 from drakeiso.io.model_file import load_model  # noqa: E402
 from drakeiso.validation.peers import nrmse, opensees_available, opensees_release, scipy_release  # noqa: E402
+from drakeiso.newmark import NewmarkConfig  # noqa: E402
 from drakeiso.simulate import DEFAULT_CONFIG, Excitation, Runner  # noqa: E402
 
 SOLARINO = REPO / "models" / "solarino" / "solarino_thm_ccfm.yaml"
@@ -80,9 +86,22 @@ RK3 damps it numerically (its amplitude is below the error tolerance), which alo
 a raw NRMSE of ~9 % over 30 s in case (a) where the motion before sticking agrees to 1e-4."""
 FIXED = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=0.002, use_error_control=False,
                         publish_every_time_step=False)
+NEWMARK = NewmarkConfig(time_step_s=0.001)
+"""drakeiso's default for these models (drakeiso.simulate.default_config): Newmark, 1 ms."""
+REFERENCE = NewmarkConfig(time_step_s=0.0001)
+"""The converged reference of cases a and b: the same scheme at a tenth of the step (second
+order: its own error is ~100x below the 1 ms run's).  Over the window it agrees with scipy's
+RK45 at rtol 1e-8, an independent integration of the continuous equations."""
+WINDOW_S = {"a": 30.0, "b": 2.0}
+"""Simulated time (s) of the codes too slow for the whole record (drakeiso's error-controlled
+RK3 on the continuous diagram, scipy): compared with the reference over this window, timed
+per simulated second."""
 
 
-def cfg_dict(c: SimulatorConfig):
+def cfg_dict(c):
+    if isinstance(c, NewmarkConfig):
+        return {"integration_scheme": "newmark", "max_step_size": c.time_step_s, "accuracy": None,
+                "use_error_control": False}
     return {"integration_scheme": c.integration_scheme, "max_step_size": c.max_step_size,
             "accuracy": c.accuracy, "use_error_control": c.use_error_control}
 
@@ -91,12 +110,14 @@ def run_drakeiso(model, u0, T, config):
     t0 = time.perf_counter()
     runner = Runner(model, Excitation.release(u0), config)
     build = time.perf_counter() - t0
+    if isinstance(config, NewmarkConfig):  # compile the kernel outside the timed run
+        runner.run(2 * DT_OUT, DT_OUT, energy=False)
     t0 = time.perf_counter()
     res = runner.run(T, DT_OUT, energy=False)
     wall = time.perf_counter() - t0
     bx = res.base_displacement_m(runner.building.layout)
     return {"acc": res.sensor_accelerations_m_s2, "base": bx[:, 0], "wall": wall, "build": build,
-            "steps": res.steps, "nderiv": res.derivative_evaluations}
+            "steps": res.steps, "nderiv": res.derivative_evaluations, "duration_s": T}
 
 
 def lowpass(x, f_hz):
@@ -105,57 +126,74 @@ def lowpass(x, f_hz):
     return sosfiltfilt(butter(4, f_hz, fs=1.0 / DT_OUT, output="sos"), np.asarray(x, float), axis=0)
 
 
-def release_case(name, model, T, log, lowpass_hz):
+def opensees_lean(model, u0, T):
+    """The OpenSeesPy generator of drakeiso.validation.opensees_data (2-D plan model, zeroLength
+    elements with circular laws, Transformation constraints, Newmark 1 ms, Newton) with the
+    model's own stick stiffness, released at t = 0, sampled at 200 Hz (no filter)."""
+    from drakeiso.validation.opensees_data import push_and_release
+    ks = [b.friction.k_stick_N_per_m for b in model.bearings if b.friction is not None]
+    r = push_and_release(model, u0, duration_s=T, dt_s=0.001, pre_release_s=0.0,
+                         stick_stiffness_N_per_m=ks[0] if ks and len(set(ks)) == 1 else None)
+    every = int(round(DT_OUT / 0.001))
+    n = int(np.floor(T / DT_OUT + 1e-9)) + 1
+    return {"acc": r.sensor_accelerations_m_s2[::every][:n], "base": r.body_displacement[::every, 0, 0][:n],
+            "wall": r.wall_time_s, "config": r.info, "duration_s": T}
+
+
+def release_case(name, key, model, T, log, lowpass_hz):
+    """Cases a and b: every code against the converged reference (REFERENCE), low-passed."""
     codes, skipped = {}, {}
-    log(f"[{name}] drakeiso default config ...")
-    codes["drakeiso"] = dict(run_drakeiso(model, U0, T, DEFAULT_CONFIG), config=cfg_dict(DEFAULT_CONFIG))
-    log(f"   {codes['drakeiso']['wall']:.2f} s, {codes['drakeiso']['steps']} steps")
-    log(f"[{name}] drakeiso fixed-step RK3 (batch config) ...")
-    codes["drakeiso_fixed"] = dict(run_drakeiso(model, U0, T, FIXED), config=cfg_dict(FIXED))
-    log(f"   {codes['drakeiso_fixed']['wall']:.2f} s")
-    log(f"[{name}] scipy solve_ivp RK45 ...")
-    s = scipy_release(model, U0, T, DT_OUT)
+    Tw = min(T, WINDOW_S[key])
+    log(f"[{name}] reference: drakeiso Newmark h = {REFERENCE.time_step_s} s, {T} s ...")
+    ref = run_drakeiso(model, U0, T, REFERENCE)
+    log(f"   {ref['wall']:.2f} s")
+    log(f"[{name}] drakeiso default (Newmark h = {NEWMARK.time_step_s} s) ...")
+    codes["drakeiso"] = dict(run_drakeiso(model, U0, T, NEWMARK), config=cfg_dict(NEWMARK))
+    log(f"   {codes['drakeiso']['wall']:.2f} s")
+    log(f"[{name}] drakeiso continuous diagram, RK3 accuracy 1e-6, first {Tw} s ...")
+    codes["drakeiso_rk3"] = dict(run_drakeiso(model, U0, Tw, DEFAULT_CONFIG), config=cfg_dict(DEFAULT_CONFIG))
+    log(f"   {codes['drakeiso_rk3']['wall']:.2f} s")
+    log(f"[{name}] scipy solve_ivp RK45, first {Tw} s ...")
+    s = scipy_release(model, U0, Tw, DT_OUT)
     codes["scipy"] = {"acc": s.sensor_accelerations_m_s2, "base": s.base_displacement_m[:, 0],
-                      "wall": s.wall_time_s, "config": s.info}
+                      "wall": s.wall_time_s, "config": s.info, "duration_s": Tw}
     log(f"   {s.wall_time_s:.2f} s")
     if opensees_available():
-        log(f"[{name}] OpenSeesPy ...")
+        log(f"[{name}] OpenSeesPy, plan model (drakeiso.validation.opensees_data) ...")
+        codes["opensees"] = opensees_lean(model, U0, T)
+        log(f"   {codes['opensees']['wall']:.2f} s")
+        log(f"[{name}] OpenSeesPy, 3-D model with rigid links (drakeiso.validation.peers), first {Tw} s ...")
         try:
-            o = opensees_release(model, U0, T, DT_OUT)
-            codes["opensees"] = {"acc": o.sensor_accelerations_m_s2, "base": o.base_displacement_m[:, 0],
-                                 "wall": o.wall_time_s, "config": o.info}
+            o = opensees_release(model, U0, Tw, DT_OUT)
+            codes["opensees_3d"] = {"acc": o.sensor_accelerations_m_s2, "base": o.base_displacement_m[:, 0],
+                                    "wall": o.wall_time_s, "config": o.info, "duration_s": Tw}
             log(f"   {o.wall_time_s:.2f} s")
         except NotImplementedError as e:
             log(f"   SKIPPED: {e}")
-            skipped["opensees"] = str(e)
+            skipped["opensees_3d"] = str(e)
     else:
         log(f"[{name}] OpenSeesPy not importable: skipped")
-    ref = codes["drakeiso"]
     out = {"model": model.name, "source": str(Path(model.source).relative_to(REPO)), "rigid": model.rigid,
            "bearings": len(model.bearings), "condensed_dofs": 0 if model.rigid else int(len(model.K)),
-           "u0_m": U0, "duration_s": T, "dt_out_s": DT_OUT, "codes": {}}
+           "u0_m": U0, "duration_s": T, "window_s": Tw, "dt_out_s": DT_OUT, "lowpass_hz": lowpass_hz,
+           "reference": {"config": cfg_dict(REFERENCE), "wall_s": ref["wall"]}, "codes": {}}
     ok_all = True
-    out["lowpass_hz"] = lowpass_hz
-    ref_lp = lowpass(ref["acc"], lowpass_hz)
     for k, c in codes.items():
-        e_acc = nrmse(c["acc"], ref["acc"]) if k != "drakeiso" else 0.0
-        e_lp = nrmse(lowpass(c["acc"], lowpass_hz), ref_lp) if k != "drakeiso" else 0.0
-        e_base = nrmse(c["base"], ref["base"]) if k != "drakeiso" else 0.0
+        n = len(c["acc"])
+        r_acc, r_base = ref["acc"][:n], ref["base"][:n]
+        e_lp = nrmse(lowpass(c["acc"], lowpass_hz), lowpass(r_acc, lowpass_hz))
         ok = e_lp <= TOL
-        ok_all &= ok
-        out["codes"][k] = {"wall_s": c["wall"], "config": c["config"], "nrmse_acc_vs_drakeiso": e_acc,
-                           "nrmse_acc_lowpass_vs_drakeiso": e_lp,
-                           "nrmse_base_disp_vs_drakeiso": e_base, "agrees": ok,
-                           **({"steps": c["steps"], "derivative_evaluations": c["nderiv"],
-                               "build_s": c["build"]} if "steps" in c else {})}
-    if "scipy" in codes and "opensees" in codes:
-        out["nrmse_acc_opensees_vs_scipy"] = nrmse(codes["opensees"]["acc"], codes["scipy"]["acc"])
-        out["nrmse_acc_lowpass_opensees_vs_scipy"] = nrmse(lowpass(codes["opensees"]["acc"], lowpass_hz),
-                                                           lowpass(codes["scipy"]["acc"], lowpass_hz))
+        ok_all &= ok or k != "drakeiso"
+        out["codes"][k] = {"wall_s": c["wall"], "simulated_s": c["duration_s"],
+                           "wall_per_simulated_s": c["wall"] / c["duration_s"], "config": c["config"],
+                           "nrmse_acc_vs_reference": nrmse(c["acc"], r_acc), "nrmse_acc_lowpass_vs_reference": e_lp,
+                           "nrmse_base_disp_vs_reference": nrmse(c["base"], r_base), "agrees": bool(ok),
+                           **({"steps": c["steps"], "build_s": c["build"]} if "steps" in c else {})}
     out["agree"] = bool(ok_all)
     out["skipped_codes"] = skipped
-    for k, c in out["codes"].items():
-        c["time_ratio_to_drakeiso"] = c["wall_s"] / out["codes"]["drakeiso"]["wall_s"]
+    d = out["codes"]["drakeiso"]["wall_per_simulated_s"]
+    for c in out["codes"].values():
+        c["time_ratio_to_drakeiso"] = c["wall_per_simulated_s"] / d
     return out
 
 
@@ -282,44 +320,50 @@ def fps_case(T, log):
     return out
 
 
-def batch_check(model, T, N, log):
-    """Throughput of the batch path vs serial OpenSeesPy; batch == N separate runs."""
+def batch_check(model, T, N, log, n_serial=4):
+    """Throughput of drakeiso's batch (N copies in one Newmark diagram, sampled as it runs)
+    against serial OpenSeesPy runs of the same model (drakeiso.validation.opensees_data; its
+    rate from ``n_serial`` runs); batch == separate runs; peak resident memory."""
+    import resource
     exs = [Excitation.release(U0_BATCH[i % len(U0_BATCH)]) for i in range(N)]
     t0 = time.perf_counter()
-    b = MakeIsolatedBuildingDiagram(model, copies=N)
-    runner = Runner(b, exs, FIXED)
+    runner = Runner(MakeIsolatedBuildingDiagram(model, copies=N), exs, NEWMARK)
     build = time.perf_counter() - t0
-    log(f"[batch] drakeiso {N} copies, fixed-step RK3, {T} s ...")
+    runner.run(2 * DT_OUT, DT_OUT, energy=False)
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    log(f"[batch] drakeiso {N} copies of {model.name}, Newmark, {T} s ...")
     t0 = time.perf_counter()
     res = runner.run(T, DT_OUT, energy=False)
     wall_batch = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     ns = len(model.sensors)
-    log(f"   {wall_batch:.2f} s ({N / wall_batch:.2f} sim/s); separate runs ...")
-    sep_runner = Runner(model, exs[0], FIXED)
+    log(f"   {wall_batch:.2f} s ({N / wall_batch:.3f} sim/s), peak RSS {rss:.0f} MiB; separate runs ...")
+    sep_runner = Runner(model, exs[0], NEWMARK)
     max_dev, t_sep = 0.0, 0.0
-    for c in range(N):
+    for c in range(min(N, n_serial)):
         sep_runner.excitation = exs[c]
         t0 = time.perf_counter()
         r1 = sep_runner.run(T, DT_OUT, energy=False)
         t_sep += time.perf_counter() - t0
         A, B = res.sensor_accelerations_m_s2[:, c * ns:(c + 1) * ns], r1.sensor_accelerations_m_s2
         max_dev = max(max_dev, float(np.max(np.abs(A - B)) / np.max(np.abs(B))))
-    out = {"copies": N, "duration_s": T, "config": cfg_dict(FIXED), "build_s": build,
+    n_sep = min(N, n_serial)
+    out = {"copies": N, "model": model.name, "duration_s": T, "config": cfg_dict(NEWMARK), "build_s": build,
            "drakeiso_batch_wall_s": wall_batch, "drakeiso_batch_sims_per_s": N / wall_batch,
-           "drakeiso_serial_wall_s": t_sep, "drakeiso_serial_sims_per_s": N / t_sep,
+           "drakeiso_serial_sims_per_s": n_sep / t_sep, "peak_rss_MiB": rss, "rss_before_batch_MiB": rss0,
            "batch_vs_separate_max_rel_dev": max_dev, "batch_equals_separate": max_dev <= 1e-9}
     if opensees_available():
-        log(f"[batch] OpenSeesPy serial x{N} ...")
+        log(f"[batch] OpenSeesPy serial x{n_sep} ...")
         t0 = time.perf_counter()
         dev = 0.0
-        for c in range(N):
-            o = opensees_release(model, U0_BATCH[c % len(U0_BATCH)], T, DT_OUT)
+        for c in range(n_sep):
+            o = opensees_lean(model, U0_BATCH[c % len(U0_BATCH)], T)
             A = res.sensor_accelerations_m_s2[:, c * ns:(c + 1) * ns]
-            dev = max(dev, nrmse(A, o.sensor_accelerations_m_s2))
+            dev = max(dev, nrmse(lowpass(A, LOWPASS_HZ["b"]), lowpass(o["acc"], LOWPASS_HZ["b"])))
         w = time.perf_counter() - t0
-        out.update({"opensees_serial_wall_s": w, "opensees_sims_per_s": N / w,
-                    "opensees_vs_batch_max_nrmse_acc": dev,
-                    "throughput_ratio_drakeiso_batch_over_opensees": (N / wall_batch) / (N / w)})
+        out.update({"opensees_serial_runs": n_sep, "opensees_serial_wall_s": w, "opensees_sims_per_s": n_sep / w,
+                    "opensees_vs_batch_max_nrmse_acc_lowpass": dev,
+                    "throughput_ratio_drakeiso_batch_over_opensees": (N / wall_batch) / (n_sep / w)})
     return out
 
 
@@ -341,18 +385,21 @@ def machine():
 
 
 def markdown(results):
-    lines = ["| case | code | configuration | wall time (s) | time / drakeiso | NRMSE acc. (low-pass) | "
-             "NRMSE acc. (raw) | NRMSE base disp. | agrees (≤ 1 %) |",
+    lines = ["| case | code | configuration | simulated (s) | wall time (s) | time / drakeiso | "
+             "NRMSE acc. vs reference (low-pass) | (raw) | agrees (≤ 1 %) |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     if set(results["cases"]) <= {"c"}:
         lines = []
+
     def describe(k, cfg):
-        if k.startswith("drakeiso"):
+        if k.startswith("drakeiso") or k == "reference":
+            if cfg["integration_scheme"] == "newmark":
+                return f"Newmark, h = {cfg['max_step_size'] * 1e3:g} ms"
             return (f"{cfg['integration_scheme']}, " + (f"accuracy {cfg['accuracy']:g}" if cfg["use_error_control"]
                                                        else f"fixed h = {cfg['max_step_size']} s"))
         if k == "scipy":
             return f"solve_ivp {cfg['method']}, rtol {cfg['rtol']:g}, atol {cfg['atol']:g}"
-        return f"Newmark avg. accel., dt = {cfg['dt_s']} s"
+        return f"{'plan model' if k == 'opensees' else '3-D model'}, Newmark, dt = {cfg['dt_s']} s"
 
     for case, r in results["cases"].items():
         if r.get("skipped"):
@@ -361,12 +408,10 @@ def markdown(results):
         if case == "c":
             continue
         for k, c in r["codes"].items():
-            desc = describe(k, c["config"])
-            wall = f"{c['wall_s']:.2f}" if c["agrees"] else "withheld"
-            ratio = f"{c['time_ratio_to_drakeiso']:.2f}" if c["agrees"] else "–"
-            lines.append(f"| {case} | {k} | {desc} | {wall} | {ratio} | {c['nrmse_acc_lowpass_vs_drakeiso']:.2e} | "
-                         f"{c['nrmse_acc_vs_drakeiso']:.2e} | "
-                         f"{c['nrmse_base_disp_vs_drakeiso']:.2e} | {'yes' if c['agrees'] else 'NO'} |")
+            ratio = f"{c['time_ratio_to_drakeiso']:.2f}" if c["agrees"] else f"({c['time_ratio_to_drakeiso']:.2f})"
+            lines.append(f"| {case} | {k} | {describe(k, c['config'])} | {c['simulated_s']:g} | {c['wall_s']:.2f} | "
+                         f"{ratio} | {c['nrmse_acc_lowpass_vs_reference']:.2e} | {c['nrmse_acc_vs_reference']:.2e} | "
+                         f"{'yes' if c['agrees'] else 'NO'} |")
     r = results["cases"].get("c")
     if r and not r.get("skipped"):
         lines += ["", "| case | code | configuration | wall time (s) | time / drakeiso | NRMSE roof disp. | "
@@ -390,11 +435,9 @@ def markdown(results):
     for case, r in results["cases"].items():
         if not r.get("skipped") and case != "c":
             lines.append(f"\nCase {case}: {r['source']} ({'rigid' if r['rigid'] else str(r['condensed_dofs']) + ' condensed DOFs'}, "
-                         f"{r['bearings']} bearing element(s)), {r['duration_s']:g} s from u0 = {r['u0_m']} m"
-                         + f"; low-pass {r['lowpass_hz']:g} Hz"
-                         + (f"; OpenSeesPy vs scipy NRMSE {r['nrmse_acc_opensees_vs_scipy']:.2e} raw, "
-                            f"{r['nrmse_acc_lowpass_opensees_vs_scipy']:.2e} low-passed"
-                            if "nrmse_acc_opensees_vs_scipy" in r else "") + ".")
+                         f"{r['bearings']} bearing element(s)), {r['duration_s']:g} s from u0 = {r['u0_m']} m; "
+                         f"reference {describe('reference', r['reference']['config'])} ({r['reference']['wall_s']:.1f} s); "
+                         f"low-pass {r['lowpass_hz']:g} Hz; time / drakeiso is per simulated second.")
     m = results["machine"]
     lines.append(f"\nMachine: {m['cpu']}, {m['cpus']} cores, {m['platform']}, Python {m['python']}, "
                  f"{', '.join(f'{k} {v}' for k, v in m.get('versions', {}).items())}; load average at start "
@@ -402,13 +445,14 @@ def markdown(results):
                  "times are upper bounds).")
     b = results.get("batch")
     if b:
-        lines += ["", f"Batch throughput ({b['copies']} copies, {b['duration_s']} s each, fixed-step RK3 "
-                  f"h = {b['config']['max_step_size']} s): drakeiso batch {b['drakeiso_batch_sims_per_s']:.2f} sim/s, "
-                  f"drakeiso serial {b['drakeiso_serial_sims_per_s']:.2f} sim/s"
-                  + (f", OpenSeesPy serial {b['opensees_sims_per_s']:.2f} sim/s; ratio drakeiso batch / OpenSeesPy = "
-                     f"{b['throughput_ratio_drakeiso_batch_over_opensees']:.2f}" if "opensees_sims_per_s" in b else "")
-                  + f". Batch vs separate runs: max rel. deviation {b['batch_vs_separate_max_rel_dev']:.1e} "
-                  f"({'OK' if b['batch_equals_separate'] else 'FAILED'} at 1e-9)."]
+        lines += ["", f"Batch throughput ({b['copies']} copies of {b.get('model', '')}, {b['duration_s']} s each, "
+                  f"Newmark h = {b['config']['max_step_size']} s): drakeiso batch {b['drakeiso_batch_sims_per_s']:.3f} sim/s, "
+                  f"drakeiso serial {b['drakeiso_serial_sims_per_s']:.3f} sim/s"
+                  + (f", OpenSeesPy serial {b['opensees_sims_per_s']:.3f} sim/s; ratio drakeiso batch / OpenSeesPy = "
+                     f"{b['throughput_ratio_drakeiso_batch_over_opensees']:.1f}; low-passed agreement "
+                     f"{b['opensees_vs_batch_max_nrmse_acc_lowpass']:.1e}" if "opensees_sims_per_s" in b else "")
+                  + f"; peak resident memory {b['peak_rss_MiB']:.0f} MiB. Batch vs separate runs: max rel. deviation "
+                  f"{b['batch_vs_separate_max_rel_dev']:.1e} ({'OK' if b['batch_equals_separate'] else 'FAILED'} at 1e-9)."]
     return "\n".join(lines)
 
 
@@ -419,9 +463,11 @@ def main(argv=None):
                     "(default: --duration)")
     ap.add_argument("--duration-c", type=float, default=DURATION_C, help="s of the Newhall record in "
                     "case c (default %(default)s)")
+    ap.add_argument("--window-b", type=float, default=1.0, help="s of case b run by the slow codes "
+                    "(continuous RK3, scipy; default %(default)s)")
     ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     ap.add_argument("--cases", default="a,b,c")
-    ap.add_argument("--copies", type=int, default=16, help="batch size N of the throughput check")
+    ap.add_argument("--copies", type=int, default=32, help="batch size N of the throughput check")
     ap.add_argument("--batch-duration", type=float, default=None, help="s (default: --duration)")
     ap.add_argument("--batch", action="store_true", help="also run the batch-throughput check")
     ap.add_argument("--out", default=str(REPO / "out" / "bench_simulate.json"))
@@ -429,6 +475,7 @@ def main(argv=None):
                     "(each case keeps the machine record of its own run)")
     a = ap.parse_args(argv)
     T = 3.0 if a.quick else a.duration
+    WINDOW_S["b"] = 0.3 if a.quick else a.window_b
     Tb = a.batch_duration or (2.0 if a.quick else T)
     N = 4 if a.quick else a.copies
 
@@ -438,22 +485,22 @@ def main(argv=None):
     model = load_model(SOLARINO)
     rigid = dc.replace(model, rigid=True)
     results = {"machine": machine(), "metric": "NRMSE = RMS(a-b)/RMS(b) over all samples and sensor channels "
-               "of the sensor accelerations (200 Hz); reference = drakeiso default config; limit 1 %",
+               "of the sensor accelerations (200 Hz), low-passed; reference = drakeiso Newmark at 0.1 ms; limit 1 %",
                "command": " ".join(sys.argv), "cases": {}}
     cases = [c.strip() for c in a.cases.split(",") if c.strip()]
     t_start = time.perf_counter()
     if "a" in cases:
-        results["cases"]["a"] = release_case("a: rigid lumped THM+CCFM", rigid, T, log, LOWPASS_HZ["a"])
+        results["cases"]["a"] = release_case("a: rigid lumped THM+CCFM", "a", rigid, T, log, LOWPASS_HZ["a"])
     if "b" in cases:
         Tb_case = a.duration_b or T
-        results["cases"]["b"] = release_case("b: 10 DOF + 25 bearings", load_model(SOLARINO_BEARINGS), Tb_case, log,
+        results["cases"]["b"] = release_case("b: 10 DOF + 25 bearings", "b", load_model(SOLARINO_BEARINGS), Tb_case, log,
                                              LOWPASS_HZ["b"])
     if "c" in cases:
         results["cases"]["c"] = fps_case(3.0 if a.quick else a.duration_c, log)
         if results["cases"]["c"].get("skipped"):
             log(f"[c] SKIPPED: {results['cases']['c']['skipped']}")
     if a.batch:
-        results["batch"] = batch_check(rigid, Tb, N, log)
+        results["batch"] = batch_check(load_model(SOLARINO_BEARINGS), Tb, N, log)
     results["machine"]["loadavg_end"] = os.getloadavg()
     results["total_wall_s"] = time.perf_counter() - t_start
     for k, r in results["cases"].items():

@@ -84,3 +84,9 @@ def pytest_collection_modifyitems(config, items):
         ordered += mine + rest[:fill]
         rest = rest[fill:]
     items[:] = ordered + rest
+
+
+@pytest.fixture(scope="session")
+def solarino_bearings():
+    """The Solarino building with 12 THM rubber bearings and 13 CCFM sliders at plan positions."""
+    return load_model(REPO / "models" / "solarino" / "solarino_bearings.yaml")

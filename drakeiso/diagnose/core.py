@@ -296,8 +296,13 @@ class Diagnoser:
                 parts.append("/".join(sorted(kinds)) + " pendulum bearings")
             if any(b.fps is not None and b.fps.mu > 0 for b in rung.spec.isolation.bearings):
                 parts.append("friction")
+            rubber = {b.hysteresis.model for b in rung.spec.isolation.bearings if b.hysteresis is not None}
+            if rubber:
+                parts.append("/".join(sorted(rubber)) + " rubber bearings")
+            if any(b.friction is not None and b.fps is None for b in rung.spec.isolation.bearings):
+                parts.append("sliders")
             if "torsion" in rung.effects:
-                parts.append("mass eccentricity")
+                parts.append("eccentric bearing layout")
         ori = [p.path[len(ORIENTATION):] for p in rung.params if p.path.startswith(ORIENTATION)]
         if ori:
             parts.append("corrected orientation of " + ", ".join(ori))
@@ -499,7 +504,9 @@ def _unit(p) -> str:
     path = p.path
     if path.startswith(ORIENTATION):
         return "deg"
-    for suffix, unit in (("_Hz", "Hz"), ("_N_per_m", "N/m"), ("_m_s", "m/s"), ("_m", "m"), ("_m[", "m"),
+    if path.startswith("*"):  # a factor on documented values
+        return "-"
+    for suffix, unit in (("_force_N", "N"), ("_Hz", "Hz"), ("_N_per_m", "N/m"), ("_m_s", "m/s"), ("_m", "m"), ("_m[", "m"),
                          ("lambda_k", "-"), ("lambda_c", "s"), ("mu", "-"), ("slow_to_fast", "-"),
                          ("initial_displacement", "m")):
         if suffix in path:

@@ -3,7 +3,9 @@
 Baseline: the simplest model consistent with the model file — rigid
 superstructure, bilinear hysteresis (BHM) for rubber, SDM for pendulum bearings, no
 friction, no eccentricity, sensors exactly as documented.  Fitted: the hysteresis
-(u_y, f0/k0, f1/k1; or the pendulum radius R) and one release amplitude u0 per test.
+(u_y, f0/k0, f1/k1; or the pendulum radius R) and one release amplitude u0 per test.  On a
+bearing layout: u_y tied over the rubber bearings, and per bearing group factors
+``k0_scale``, ``k1_scale`` on their documented k0, k1 (``*`` paths, RUBBER_SCALE_BOUNDS).
 
 Each :class:`Extension` adds the physics of one effect of the vocabulary (docs/diagnosis.md) to
 a rung and declares the new coordinates with bounds and a starting value.  Readings that
@@ -14,15 +16,33 @@ are ours (documented here because the papers do not fix them):
   superstructure mode of the isolated model matches the measured post-release burst
   (frequencies scale with √λk) and is searched within 0.6–1.6× that value (0.05–3 without a
   burst).
-* ``torsion``: a stiffness eccentricity e of the lumped device perpendicular to the release
-  direction (m, ±15 % of the sensor plan extent), plus the torsional radius ρ when the
-  file gives none; for bearing layouts, a mass eccentricity (all floors' centres of mass
-  shifted by e).
+* ``torsion``: a stiffness eccentricity e of the isolation system perpendicular to the
+  release direction (m, ±15 % of the sensor plan extent): the lumped device's
+  eccentricity_m, plus the torsional radius ρ when the file gives none; for bearing
+  layouts every bearing's plan position shifted by e (``+`` path), which the batched
+  problem applies per candidate through the banks' arms (set_arms), while the centres of
+  mass and sensors stay where the file puts them.
 * ``coulomb_friction``: CCFM slider friction F = k0·u_d0 (u_d0 log 0.3–30 mm), or the FPS
-  friction coefficient μ of all pendulum bearings (log 0.005–0.3).
+  friction coefficient μ of all pendulum bearings (log 0.005–0.3).  Sliders of a bearing
+  layout (friction-law bearings, which the baseline leaves out) come back with their
+  documented laws times one friction scale per bearing group (``friction_scale``, log
+  0.1–10, a ``*`` path: the documented slider-to-slider ratios are kept); a group
+  documented frictionless gets one friction force per slider ``F_slider`` (N, equal over
+  the group; start 0.3 % of the layout's rubber k0 in total, or 3 % of the weight, log
+  0.1–10×).
 * ``velocity_dependent_friction``: friction μ(v) = μ_fast − (μ_fast − μ_slow)·e^(−|v|/v_ref)
-  (drakeiso.bearings.friction / fps); refines ``coulomb_friction``.
-* ``trilinear_hysteresis``: BHM → THM with free u_B and f2 (k2).
+  (drakeiso.bearings.friction / fps); refines ``coulomb_friction``.  On layout sliders one
+  slow-to-fast ratio ρ and one v_ref for all of them (a property of the sliding
+  material), the levels per group as above.
+* ``trilinear_hysteresis``: BHM → THM with free u_B and f2 (k2).  For the rubber bearings of
+  a layout, per bearing group one u_B (m, tied) and one ratio k2/k1 (``k2_ratio``, a
+  ``*`` path on k2 = k1·(1 − 1e-9) in the spec), so each bearing keeps its documented k1.
+
+Bearing groups are the model file's (drakeiso.io.model_file.bearing_groups: the
+``group`` of each bearing, by default the name of its law); ``Context.effect_groups`` can
+restrict an effect to one coefficient per listed group plus one for the rest (unknown
+groups are an InputError).  With one group the coordinate has the plain name
+(``friction_scale``), with several ``friction_scale[<group>]``.
 * ``large_deformation``: SDM → LDM for every pendulum bearing (no new coordinate).
 * ``sensor_orientation``: the angle φ of ONE channel's sensitive axis in the plan relative
   to its metadata (a flip is φ = π, a swapped axis ±π/2); the channel is the one whose
@@ -40,7 +60,7 @@ import numpy as np
 from drakeiso.diagnose.problem import ORIENTATION, Rung
 from drakeiso.errors import InputError
 from drakeiso.identify.params import TEST_U0_PATH, Parameter
-from drakeiso.io.model_file import FrictionSpec, HysteresisSpec, model_from_spec
+from drakeiso.io.model_file import FrictionSpec, HysteresisSpec, bearing_groups, group_bearings, model_from_spec
 
 EFFECTS = ("none", "superstructure_flexibility", "torsion", "coulomb_friction", "trilinear_hysteresis",
            "large_deformation", "velocity_dependent_friction", "sensor_orientation")
@@ -60,6 +80,21 @@ def _tied(spec, idx, field):
     return ";".join(f"isolation.bearings[{i}].{field}" for i in idx)
 
 
+def _bearing_name(b, i) -> str:
+    """A bearing's name as the model resolves it (unnamed: ``bearing<i>``)."""
+    return b.name or f"bearing{i}"
+
+
+def _is_slider(b) -> bool:
+    """A bearing with a slider friction law (not a pendulum bearing)."""
+    return b.friction is not None and b.fps is None and b.tfp is None
+
+
+def _is_rubber(b) -> bool:
+    """A bearing with a BHM/THM rubber hysteresis."""
+    return b.hysteresis is not None and b.hysteresis.model.strip().lower() in ("bhm", "bilinear", "thm", "trilinear")
+
+
 @dc.dataclass
 class Context:
     """What the extensions need to know about the building and the tests."""
@@ -70,9 +105,35 @@ class Context:
     plan_extent_m: float  # largest plan distance between sensors, m
     max_u0_m: float
     model_path: object = None
+    effect_groups: dict = dc.field(default_factory=dict)
+    """effect -> names of the bearing groups (drakeiso.io.model_file.bearing_groups) that
+    get their own coefficient; the other bearings the effect acts on share one.  An effect
+    not listed: one coefficient per group."""
+
+    def partition(self, effect: str, select) -> list:
+        """[(label, model-file bearing indices)] of the bearings ``select`` (BearingSpec ->
+        bool) picks, one entry per coefficient of ``effect`` (see ``effect_groups``)."""
+        bs = self.file_spec.isolation.bearings
+        groups = [(g, [i for i in idx if select(bs[i])]) for g, idx in bearing_groups(self.file_spec).items()]
+        groups = [(g, idx) for g, idx in groups if idx]
+        chosen = self.effect_groups.get(effect)
+        if chosen is None:
+            return groups
+        own = [(g, idx) for g, idx in groups if g in chosen]
+        rest = sorted(i for g, idx in groups if g not in chosen for i in idx)
+        return own + ([("others" if own else "all", rest)] if rest else [])
+
+    def check_effect_groups(self) -> None:
+        """Every effect and group named in ``effect_groups`` exists (InputError otherwise)."""
+        file = self.model_path or self.file_spec.name
+        for effect, names in self.effect_groups.items():
+            if effect not in EFFECTS:
+                raise InputError(file, f"effect_groups.{effect}", f"unknown effect (effects: {', '.join(EFFECTS)})")
+            for k, g in enumerate(names):
+                group_bearings(self.file_spec, g, file, f"effect_groups.{effect}[{k}]")
 
     @staticmethod
-    def of(file_spec, dataset, model_path=None):
+    def of(file_spec, dataset, model_path=None, effect_groups=None):
         d = np.zeros(2)
         for t in dataset.tests:
             if t.direction is not None:
@@ -81,7 +142,10 @@ class Context:
         pos = np.array([s.position_m for s in file_spec.sensors]) if file_spec.sensors else np.zeros((1, 2))
         ext = float(np.max(np.ptp(pos, axis=0))) if len(pos) > 1 else 10.0
         u0 = [t.initial_displacement_m for t in dataset.tests if t.initial_displacement_m]
-        return Context(file_spec, list(dataset.tests), d, max(ext, 1.0), max(u0) if u0 else 0.1, model_path)
+        ctx = Context(file_spec, list(dataset.tests), d, max(ext, 1.0), max(u0) if u0 else 0.1, model_path,
+                      dict(effect_groups or {}))
+        ctx.check_effect_groups()
+        return ctx
 
 
 def _u0_params(ctx):
@@ -131,7 +195,8 @@ def baseline(file_spec, ctx: Context) -> Rung:
                    P(a1.split("_")[0], base + a1, span[0] * k1, span[1] * k1, k1)]
     else:
         keep = []
-        for b in iso.bearings:
+        for i, b in enumerate(iso.bearings):
+            b.name = _bearing_name(b, i)  # extensions find the model file's bearings by name
             b.friction = None
             if b.hysteresis is not None:
                 if b.hysteresis.model.upper() == "THM":
@@ -153,10 +218,38 @@ def baseline(file_spec, ctx: Context) -> Rung:
         if hyst:
             params.append(P("u_y", _tied(spec, hyst, "hysteresis.u_y_m"), 0.2 * iso.bearings[hyst[0]].hysteresis.u_y_m,
                             5 * iso.bearings[hyst[0]].hysteresis.u_y_m, iso.bearings[hyst[0]].hysteresis.u_y_m, log=True))
+        params += _rubber_scales(spec, ctx)
     params += _u0_params(ctx)
     return Rung(spec, params, np.array([p.initial for p in params]), (), "rigid superstructure, "
                 + ("bilinear (BHM) isolation" if iso.lumped is not None else "SDM pendulum / BHM bearings")
                 + ", no friction, no eccentricity")
+
+
+def _matches(name: str, pattern: str) -> bool:
+    """Whether a coordinate name matches ``a|b*|…`` (``*``: any name starting so)."""
+    return any(name == q or (q.endswith("*") and name.startswith(q[:-1])) for q in pattern.split("|"))
+
+
+RUBBER_SCALE_BOUNDS = (0.36, 2.6)
+"""Bounds of a layout's rubber stiffness scales (-): the lumped device's f0, f1 span
+0.6–1.6 in frequency, i.e. 0.36–2.6 in stiffness."""
+
+
+def _rubber_scales(spec, ctx) -> list:
+    """Baseline stiffness coordinates of a layout's BHM/THM rubber bearings: per bearing
+    group one factor on k0 and one on k1 (and on k2, so that a later k2/k1 ratio stays a
+    ratio), log within RUBBER_SCALE_BOUNDS; the documented bearing-to-bearing ratios are kept."""
+    parts = ctx.partition("none", _is_rubber)
+    out = []
+    for label, idx in parts:
+        js = [j for j in (_rung_index(spec, ctx, i) for i in idx) if j is not None]
+        if not js:
+            continue
+        sfx = _label(parts, label)
+        out += [P("k0_scale" + sfx, "*" + _tied(spec, js, "hysteresis.k0_N_per_m"), *RUBBER_SCALE_BOUNDS, 1.0, log=True),
+                P("k1_scale" + sfx, "*" + _tied(spec, js, "hysteresis.k1_N_per_m") + ";"
+                  + _tied(spec, js, "hysteresis.k2_N_per_m"), *RUBBER_SCALE_BOUNDS, 1.0, log=True)]
+    return out
 
 
 # ----------------------------------------------------------------------------------------
@@ -204,13 +297,12 @@ class Extension:
             return list(bases)
         pat, factors = self.scan
         names = [p.name for p in rung.params]
-        idx = [i for i, n in enumerate(names) if any(n == q or (q.endswith("*") and n.startswith(q[:-1]))
-                                                     for q in pat.split("|"))]
+        idx = [i for i, n in enumerate(names) if _matches(n, pat)]
         if not idx:
             return list(bases)
         i = idx[0]
         p = rung.params[i]
-        level = next((k for k, n in enumerate(names) if n in self.keep_mean.split("|")), None)
+        level = next((k for k, n in enumerate(names) if self.keep_mean and _matches(n, self.keep_mean)), None)
         out = []
         for b in bases:
             for f in factors:
@@ -284,17 +376,106 @@ def _extend_torsion(ext, rung, ctx, hint):
             rg = math.sqrt(sum(f.rotational_inertia_kg_m2 for f in spec.floors) / m)
             new.append(P("rho", "isolation.lumped.torsional_radius_m", 0.3 * rg, 1.5 * rg, 0.8 * rg, log=True))
             vals.append(0.8 * rg)
-    else:
-        path = "+" + ";".join(f"floors[{i}].center_of_mass_m[{j}]" for i in range(len(spec.floors)))
-        new, vals = [P(f"e_{'xy'[j]}", path, -lim, lim, e0)], [e0]
+    else:  # the layout's centre of stiffness moved: every bearing shifted by e (set_arms per candidate)
+        new, vals = [P(f"e_{'xy'[j]}", _shift_path(spec, j), -lim, lim, e0)], [e0]
     return rung.with_params(new, vals, ext.effect, ext.text, spec)
+
+
+def _shift_path(spec, j) -> str:
+    """Offset path moving every bearing of the layout along plan axis j (0: x, 1: y)."""
+    return "+" + _tied(spec, range(len(spec.isolation.bearings)), f"position_m[{j}]")
+
+
+def _retie_shift(params, spec) -> list:
+    """The torsion coordinate re-tied to every bearing of ``spec`` (after bearings came back)."""
+    out = []
+    for p in params:
+        if p.name.startswith("e_") and p.path.startswith("+isolation.bearings["):
+            p = dc.replace(p, path=_shift_path(spec, int(p.path.rsplit("[", 1)[1].rstrip("]"))))
+        out.append(p)
+    return out
+
+
+def _rung_index(spec, ctx, i, restore=False):
+    """Index in ``spec`` of model-file bearing i (matched by name); with ``restore`` a bearing
+    the rung left out comes back as the file has it (None when absent and not restored)."""
+    fb = ctx.file_spec.isolation.bearings[i]
+    name = _bearing_name(fb, i)
+    for j, b in enumerate(spec.isolation.bearings):
+        if _bearing_name(b, j) == name:
+            return j
+    if not restore:
+        return None
+    b = copy.deepcopy(fb)
+    b.name = name
+    spec.isolation.bearings.append(b)
+    return len(spec.isolation.bearings) - 1
+
+
+def _label(parts, label) -> str:
+    return f"[{label}]" if len(parts) > 1 else ""
+
+
+def _slider_missing(rung, ctx) -> bool:
+    """The model file has sliders the rung leaves out or leaves frictionless."""
+    spec = rung.spec
+    for i, b in enumerate(ctx.file_spec.isolation.bearings):
+        if _is_slider(b):
+            j = _rung_index(spec, ctx, i)
+            if j is None or spec.isolation.bearings[j].friction is None:
+                return True
+    return False
+
+
+def _friction_fields(f: FrictionSpec) -> list:
+    """Fields of a slider law that a friction scale multiplies (force, slope, stick)."""
+    names = ("u_d0_m", "r_d0") if (f.u_d0_m or f.r_d0) else ("friction_force_N", "slope_N_per_m")
+    return [n for n in names + ("stick_stiffness_N_per_m",) if getattr(f, n)]
+
+
+def _documented_force(f: FrictionSpec) -> float:
+    return 0.0 if f.model.strip().lower() == "none" else abs(f.friction_force_N) + abs(f.u_d0_m)
+
+
+def _restore_sliders(spec, ctx) -> list:
+    """Put the model file's sliders back into ``spec`` with their documented laws; returns
+    the friction coordinates (one per group, module docstring)."""
+    fb = ctx.file_spec.isolation.bearings
+    parts = ctx.partition("coulomb_friction", _is_slider)
+    n_sliders = sum(len(idx) for _, idx in parts)
+    k0 = sum(b.hysteresis.k0_N_per_m for b in fb if b.hysteresis is not None)
+    weight = sum(f.mass_kg for f in ctx.file_spec.floors) * ctx.file_spec.gravity_m_s2
+    F = (0.003 * k0 if k0 else 0.03 * weight) / max(n_sliders, 1)  # start, per slider, N
+    new = []
+    for label, idx in parts:
+        js = [_rung_index(spec, ctx, i, restore=True) for i in idx]
+        for i, j in zip(idx, js):
+            spec.isolation.bearings[j].friction = copy.deepcopy(fb[i].friction)
+        if all(_documented_force(fb[i].friction) == 0 for i in idx):
+            for j in js:
+                f = spec.isolation.bearings[j].friction
+                spec.isolation.bearings[j].friction = FrictionSpec(
+                    model="CCFM", friction_force_N=F, stick_stiffness_N_per_m=f.stick_stiffness_N_per_m,
+                    slow_to_fast=f.slow_to_fast, velocity_scale_m_s=f.velocity_scale_m_s)
+            new.append(P("F_slider" + _label(parts, label), _tied(spec, js, "friction.friction_force_N"),
+                         0.1 * F, 10 * F, F, log=True))
+        else:
+            paths = [f"isolation.bearings[{j}].friction.{a}" for j in js
+                     for a in _friction_fields(spec.isolation.bearings[j].friction)]
+            new.append(P("friction_scale" + _label(parts, label), "*" + ";".join(paths), 0.1, 10.0, 1.0, log=True))
+    return new
+
+
+def _slider_indices(spec):
+    return [i for i, b in enumerate(spec.isolation.bearings) if _is_slider(b)]
 
 
 # friction ------------------------------------------------------------------------------
 def _applies_coulomb_friction(rung, ctx):
     s = rung.spec.isolation
     return (s.lumped is not None and s.lumped.friction is None) or \
-        any(b.fps is not None and b.fps.mu == 0 for b in s.bearings)
+        any(b.fps is not None and b.fps.mu == 0 for b in s.bearings) or \
+        (s.lumped is None and _slider_missing(rung, ctx))
 
 
 def _extend_coulomb_friction(ext, rung, ctx, hint):
@@ -303,18 +484,25 @@ def _extend_coulomb_friction(ext, rung, ctx, hint):
         spec.isolation.lumped.friction = FrictionSpec(model="CCFM", u_d0_m=0.003)
         return rung.with_params([P("u_d0", "isolation.lumped.friction.u_d0_m", 3e-4, 0.03, 0.003, log=True)],
                                 [0.003], ext.effect, ext.text, spec)
+    new = []
     fps = _fps_indices(spec)
-    for i in fps:
-        spec.isolation.bearings[i].fps.mu = 0.03
-    return rung.with_params([P("mu", _tied(spec, fps, "fps.mu"), 0.005, 0.3, 0.03, log=True)], [0.03],
-                            ext.effect, ext.text, spec)
+    if fps and any(spec.isolation.bearings[i].fps.mu == 0 for i in fps):
+        for i in fps:
+            spec.isolation.bearings[i].fps.mu = 0.03
+        new.append(P("mu", _tied(spec, fps, "fps.mu"), 0.005, 0.3, 0.03, log=True))
+    if _slider_missing(rung, ctx):
+        new += _restore_sliders(spec, ctx)
+    out = rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
+    return dc.replace(out, params=_retie_shift(out.params, spec))
 
 
 def _applies_velocity_dependent_friction(rung, ctx):
     s = rung.spec.isolation
     if s.lumped is not None:
         return s.lumped.friction is None or s.lumped.friction.slow_to_fast == 1.0
-    return any(b.fps is not None and b.fps.mu_slow == -1.0 for b in s.bearings)
+    sliders = any(_is_slider(b) for b in ctx.file_spec.isolation.bearings) and (
+        _slider_missing(rung, ctx) or any(s.bearings[i].friction.slow_to_fast == 1.0 for i in _slider_indices(rung.spec)))
+    return sliders or any(b.fps is not None and b.fps.mu_slow == -1.0 for b in s.bearings)
 
 
 def _extend_velocity_dependent_friction(ext, rung, ctx, hint):
@@ -328,22 +516,66 @@ def _extend_velocity_dependent_friction(ext, rung, ctx, hint):
         new = [P("slow_to_fast", "isolation.lumped.friction.slow_to_fast", 0.1, 1.0, 0.6),
                P("v_ref", "isolation.lumped.friction.velocity_scale_m_s", 0.005, 0.5, 0.05, log=True)]
     else:
-        fps = _fps_indices(spec)
-        mu = spec.isolation.bearings[fps[0]].fps.mu
-        for i in fps:
-            spec.isolation.bearings[i].fps.mu_slow = 0.5 * mu
-        new = [P("mu_slow", _tied(spec, fps, "fps.mu_slow"), 0.0, 0.3, 0.5 * mu),
-               P("v_ref", _tied(spec, fps, "fps.velocity_scale_m_s"), 0.005, 0.5, 0.05, log=True)]
+        fps = [i for i in _fps_indices(spec) if spec.isolation.bearings[i].fps.mu_slow == -1.0]
+        sliders = _slider_indices(spec)
+        new, vref = [], []
+        if fps:
+            mu = spec.isolation.bearings[fps[0]].fps.mu
+            for i in fps:
+                spec.isolation.bearings[i].fps.mu_slow = 0.5 * mu
+                spec.isolation.bearings[i].fps.velocity_scale_m_s = 0.05
+            new.append(P("mu_slow", _tied(spec, fps, "fps.mu_slow"), 0.0, 0.3, 0.5 * mu))
+            vref.append(_tied(spec, fps, "fps.velocity_scale_m_s"))
+        if sliders:
+            for i in sliders:
+                f = spec.isolation.bearings[i].friction
+                f.slow_to_fast, f.velocity_scale_m_s = 0.6, 0.05
+            new.append(P("slow_to_fast", _tied(spec, sliders, "friction.slow_to_fast"), 0.1, 1.0, 0.6))
+            vref.append(_tied(spec, sliders, "friction.velocity_scale_m_s"))
+        if vref:
+            new.append(P("v_ref", ";".join(vref), 0.005, 0.5, 0.05, log=True))
     return rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
 
 
 # trilinear -----------------------------------------------------------------------------
 def _applies_trilinear_hysteresis(rung, ctx):
     L = rung.spec.isolation.lumped
-    return L is not None and L.hysteresis is not None and L.hysteresis.model == "BHM"
+    if L is None:
+        return any(b.hysteresis is not None and b.hysteresis.model == "BHM" for b in rung.spec.isolation.bearings)
+    return L.hysteresis is not None and L.hysteresis.model == "BHM"
+
+
+K2_START_RATIO = 1.0 - 1e-9
+"""k2/k1 written into a layout bearing's THM spec (a valid THM: k2 < k1) for the ``k2_ratio``
+coordinate to multiply; the ratio's value is k2/k1 to 1e-9."""
+
+
+def _extend_trilinear_layout(ext, rung, ctx):
+    """BHM → THM for the rubber bearings of a layout: per group one u_B and one k2/k1."""
+    from drakeiso.diagnose.problem import apply_paths
+    spec = copy.deepcopy(rung.spec)
+    now = apply_paths(rung.spec, rung.params, rung.values)
+    parts = ctx.partition("trilinear_hysteresis", _is_rubber)
+    new = []
+    for label, idx in parts:
+        js = [j for j in (_rung_index(spec, ctx, i) for i in idx)
+              if j is not None and spec.isolation.bearings[j].hysteresis.model == "BHM"]
+        if not js:
+            continue
+        uy = max(now.isolation.bearings[j].hysteresis.u_y_m for j in js)
+        uB = max(0.5 * ctx.max_u0_m, 2.5 * uy)
+        for j in js:
+            h = spec.isolation.bearings[j].hysteresis
+            h.model, h.u_B_m, h.k2_N_per_m = "THM", uB, K2_START_RATIO * h.k1_N_per_m
+        sfx = _label(parts, label)
+        new += [P("u_B" + sfx, _tied(spec, js, "hysteresis.u_B_m"), max(1.5 * uy, 0.2 * uB), 3.0 * uB, uB, log=True),
+                P("k2_ratio" + sfx, "*" + _tied(spec, js, "hysteresis.k2_N_per_m"), 0.3, 0.995, 0.8)]
+    return rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
 
 
 def _extend_trilinear_hysteresis(ext, rung, ctx, hint):
+    if rung.spec.isolation.lumped is None:
+        return _extend_trilinear_layout(ext, rung, ctx)
     spec = copy.deepcopy(rung.spec)
     h = spec.isolation.lumped.hysteresis
     _, (a1, _), (a2, _) = _lumped_hyst_paths(h)
@@ -398,15 +630,16 @@ EXTENSIONS = {
                          scan=("e_*", (-0.08, -0.04, 0.04, 0.08)),
                          applies_when=_applies_torsion, build=_extend_torsion),
     "coulomb_friction": Extension("coulomb_friction", "Coulomb friction in the sliders",
-                                  scan=("u_d0|mu", (0.33, 0.66, 1.0, 1.5)), polish=4,
+                                  scan=("u_d0|mu|friction_scale*|F_slider*", (0.33, 0.66, 1.0, 1.5)), polish=4,
                                   applies_when=_applies_coulomb_friction, build=_extend_coulomb_friction),
     "velocity_dependent_friction": Extension("velocity_dependent_friction",
                                              "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
-                                             scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4)), keep_mean="u_d0|mu",
+                                             scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4)),
+                                             keep_mean="u_d0|mu|friction_scale*|F_slider*",
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B", (0.6, 1.0, 1.5)), polish=6,
+                                      scan=("u_B*", (0.6, 1.0, 1.5)), polish=6,
                                       applies_when=_applies_trilinear_hysteresis, build=_extend_trilinear_hysteresis),
     "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics",
                                    applies_when=_applies_large_deformation, build=_extend_large_deformation),

@@ -82,14 +82,20 @@ class Rung:
 def apply_paths(spec, params, values):
     """Write parameter values into a model spec.  A path may tie several fields
     (``a;b``); a leading ``+`` makes the value an offset added to each field's current value
-    (e.g. a mass eccentricity added to every floor's centre of mass)."""
+    (e.g. an eccentricity added to every bearing's position), a leading ``*`` a factor
+    multiplying it (e.g. one friction scale for sliders of different documented forces).
+    Offsets are read from the untouched original; factors from the spec as updated so far,
+    so two factors on one field compound (a stiffness scale times a k2/k1 ratio)."""
     base, spec = spec, copy.deepcopy(spec)  # offsets are read from the untouched original
     for p, v in zip(params, values):
         if p.path == TEST_U0_PATH or p.path.startswith(ORIENTATION):
             continue
-        add = p.path.startswith("+")
-        for path in p.path.lstrip("+").split(";"):
-            set_path(spec, path, float(v) + (float(get_path(base, path)) if add else 0.0))
+        op = p.path[0] if p.path[0] in "+*" else ""
+        for path in p.path.lstrip("+*").split(";"):
+            if op == "*":
+                set_path(spec, path, float(get_path(spec, path)) * float(v))
+            else:
+                set_path(spec, path, float(v) + (float(get_path(base, path)) if op else 0.0))
     return spec
 
 

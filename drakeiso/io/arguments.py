@@ -85,10 +85,11 @@ def check_output_dir(field: str, path) -> Path:
 
 
 def check_integrator(field: str, scheme: str) -> str:
-    """A Drake integration scheme name (one line listing the valid set otherwise)."""
+    """A Drake integration scheme name, or drakeiso's ``newmark`` / ``auto`` (one line
+    listing the valid set otherwise)."""
     from pydrake.systems.analysis import GetIntegrationSchemes
 
-    valid = list(GetIntegrationSchemes())
+    valid = ["auto", "newmark"] + list(GetIntegrationSchemes())
     if scheme not in valid:
         raise InputError(None, field, f"unknown integrator {excerpt(scheme, 40)!r} (one of {', '.join(valid)})")
     return scheme

@@ -124,7 +124,9 @@ class HysteresisSpec:
 
 @dc.dataclass
 class FrictionSpec:
-    """Slider friction.  ``CCFM``: F_f = F0.  ``LCFM``: F_f = F0 + k_r·|u|.
+    """Slider friction.  ``CCFM``: F_f = F0.  ``LCFM``: F_f = F0 + k_r·|u|.  ``none``: a
+    frictionless slider (F_f = 0 N; every force, slope and length field left at 0), the same
+    as ``CCFM`` with ``friction_force_N: 0``: it carries no plan force.
 
     Either give forces (friction_force_N, slope_N_per_m) or, for the lumped device of
     Table 1, u_d0_m and r_d0 relative to k0 of the hysteresis: F_f = k0·(u_d0 + r_d0·|u|).
@@ -141,7 +143,9 @@ class FrictionSpec:
     """Velocity scale v_ref of the velocity dependence, m/s."""
     stick_stiffness_N_per_m: float = 0.0
     """Stiffness of the regularised stick branch, N/m.  0: 1e3·(k0 of the same bearing or
-    device), or 1e3·F0/(0.1 m) without one; see drakeiso.bearings.friction."""
+    device), or 1e3·F0/(0.1 m) without one (1e3·k_r when F0 = 0, and
+    FRICTIONLESS_STICK_STIFFNESS_N_PER_M for a frictionless slider, whose force is 0 for any
+    stick stiffness); see drakeiso.bearings.friction."""
 
 
 @dc.dataclass
@@ -207,6 +211,11 @@ class BearingSpec:
     """Linear viscous damping coefficient, N·s/m."""
     fps: typing.Optional[FPSSpec] = None
     tfp: typing.Optional[TFPSpec] = None
+    group: str = ""
+    """Name of the group of like bearings this one belongs to (e.g. ``HDRB``, ``slider``);
+    the diagnosis fits one coefficient per group (docs/diagnosis.md).  Empty: the name of
+    its law, :func:`default_bearing_group` (``hysteresis:THM``, ``friction``, ``fps``, …), so
+    bearings of one law group together."""
 
 
 @dc.dataclass
@@ -325,6 +334,9 @@ class Bearing:
     floor, or the whole building when the superstructure is rigid), offset by
     ``position_m − floors[0].com_m``."""
     tfp: typing.Optional[TFPSpec] = None
+    group: str = ""
+    """Group of like bearings (BearingSpec.group, or the law's default; ``lumped`` for
+    the lumped device)."""
 
 
 @dc.dataclass
@@ -555,10 +567,52 @@ def check_stiffness(path, field, K: np.ndarray, mass_diag: np.ndarray, n_rigid: 
                          "(buildings: 1-100 Hz); is the stiffness in N/m?")
 
 
+_HYSTERESIS_ALIASES = {"linear": "linear", "bhm": "BHM", "bilinear": "BHM", "thm": "THM", "trilinear": "THM",
+                       "bouc_wen": "bouc_wen", "boucwen": "bouc_wen"}
+
+
+def default_bearing_group(b) -> str:
+    """The group of a bearing (BearingSpec or Bearing) without an explicit ``group``: the
+    names of its laws joined by ``+`` — ``hysteresis:<model>`` (BHM, THM, linear,
+    bouc_wen), ``friction``, ``viscous``, ``fps``, ``tfp`` — so like bearings group
+    together (Solarino: ``hysteresis:THM`` for the HDRBs, ``friction`` for the sliders)."""
+    parts = []
+    if b.hysteresis is not None:
+        m = b.hysteresis.model.strip()
+        parts.append("hysteresis:" + _HYSTERESIS_ALIASES.get(m.lower(), m))
+    if b.friction is not None:
+        parts.append("friction")
+    for name in ("viscous", "fps", "tfp"):
+        law = getattr(b, "viscous_N_s_per_m" if name == "viscous" else name)
+        if law is not None and law is not False and not (isinstance(law, (int, float)) and not law):
+            parts.append(name)
+    return "+".join(parts) or "none"
+
+
+def bearing_groups(model) -> typing.Dict[str, typing.List[int]]:
+    """{group: indices of its bearings} of a ModelSpec (its isolation.bearings; the
+    explicit ``group`` or :func:`default_bearing_group`) or of a BuildingModel (the resolved
+    groups), in order of first appearance."""
+    bearings = model.isolation.bearings if isinstance(model, ModelSpec) else model.bearings
+    out: typing.Dict[str, typing.List[int]] = {}
+    for i, b in enumerate(bearings):
+        out.setdefault(b.group.strip() or default_bearing_group(b), []).append(i)
+    return out
+
+
+def group_bearings(model, group: str, file, field: str) -> typing.List[int]:
+    """Indices of the bearings of ``group`` in ``model`` (as :func:`bearing_groups`);
+    an unknown group is an InputError naming ``file``, ``field`` and the known groups."""
+    groups = bearing_groups(model)
+    if group not in groups:
+        raise InputError(file, field, f"unknown bearing group {excerpt(group)!r} (groups: "
+                         f"{', '.join(groups) or 'none'})")
+    return groups[group]
+
+
 def _resolve_hysteresis(file, field, h: HysteresisSpec, M: float | None) -> Hysteresis:
     model = h.model.strip()
-    aliases = {"linear": "linear", "bhm": "BHM", "bilinear": "BHM", "thm": "THM", "trilinear": "THM",
-               "bouc_wen": "bouc_wen", "boucwen": "bouc_wen"}
+    aliases = _HYSTERESIS_ALIASES
     if model.lower() not in aliases:
         raise InputError(file, f"{field}.model", f"unknown hysteresis model {model!r} "
                          "(linear, BHM, THM, bouc_wen)")
@@ -622,10 +676,21 @@ def _check_bouc_wen(file, field, h: HysteresisSpec) -> None:
         warn_implausible(file, f"{field}.n", f"Bouc–Wen exponent n = {_num(h.n)} is far outside practice (1..10)")
 
 
+FRICTIONLESS_STICK_STIFFNESS_N_PER_M = 1.0
+"""Stick stiffness given to a frictionless slider (F0 = k_r = 0), N/m: its force
+k_s·min(|e|, F_f/k_s)·e/|e| is 0 for every k_s > 0, and a small one adds no fast mode."""
+
+
 def _resolve_friction(file, field, f: FrictionSpec, k0_ref: float | None) -> Friction:
     model = f.model.strip().upper()
-    if model not in ("CCFM", "LCFM"):
-        raise InputError(file, f"{field}.model", f"unknown friction model {f.model!r} (CCFM, LCFM)")
+    if model not in ("CCFM", "LCFM", "NONE"):
+        raise InputError(file, f"{field}.model", f"unknown friction model {f.model!r} (CCFM, LCFM, none)")
+    if model == "NONE":
+        for name in ("friction_force_N", "slope_N_per_m", "u_d0_m", "r_d0"):
+            if getattr(f, name):
+                raise InputError(file, f"{field}.{name}", f"a frictionless slider (model: none) has no "
+                                 f"{name}; give CCFM or LCFM, got {_num(getattr(f, name))}")
+        model = "CCFM"
     if f.u_d0_m or f.r_d0:
         if f.friction_force_N or f.slope_N_per_m:
             raise InputError(file, field, "give u_d0_m/r_d0 or friction_force_N/slope_N_per_m, "
@@ -638,7 +703,7 @@ def _resolve_friction(file, field, f: FrictionSpec, k0_ref: float | None) -> Fri
         F0, kr = f.friction_force_N, f.slope_N_per_m
     _nonneg(file, f"{field}.u_d0_m", f.u_d0_m, MAX_DISPLACEMENT_M, "m")
     _nonneg(file, f"{field}.r_d0", f.r_d0, 1.0, "")
-    _positive(file, f"{field}.friction_force_N", F0, MAX_FORCE_N, "N")
+    _nonneg(file, f"{field}.friction_force_N", F0, MAX_FORCE_N, "N")
     _nonneg(file, f"{field}.slope_N_per_m", kr, MAX_STIFFNESS_N_PER_M, "N/m")
     if model == "CCFM" and kr:
         raise InputError(file, f"{field}.r_d0", "CCFM has no slope; use LCFM")
@@ -648,7 +713,8 @@ def _resolve_friction(file, field, f: FrictionSpec, k0_ref: float | None) -> Fri
     _nonneg(file, f"{field}.stick_stiffness_N_per_m", f.stick_stiffness_N_per_m, MAX_STIFFNESS_N_PER_M, "N/m")
     ks = f.stick_stiffness_N_per_m
     if not ks:
-        ks = STICK_STIFFNESS_FACTOR * (k0_ref if k0_ref else F0 / 0.1)
+        ks = STICK_STIFFNESS_FACTOR * (k0_ref if k0_ref else (F0 / 0.1 if F0 else kr))
+        ks = ks or FRICTIONLESS_STICK_STIFFNESS_N_PER_M
     _positive(file, f"{field}.stick_stiffness_N_per_m", ks)
     return Friction(model, F0, kr, ks, f.slow_to_fast, f.velocity_scale_m_s)
 
@@ -754,6 +820,25 @@ def _check_fps_support(file, floors, dofs, rigid, bearings):
                              "outside their support)")
 
 
+def _bearing(file, i, b: BearingSpec, names: set) -> Bearing:
+    """One resolved and checked bearing of isolation.bearings (index i)."""
+    fld = f"isolation.bearings[{i}]"
+    check_unique_name(file, fld, b.name or f"bearing{i}", names, "bearing")
+    hyst = _resolve_hysteresis(file, f"{fld}.hysteresis", b.hysteresis, None) if b.hysteresis else None
+    fric = _resolve_friction(file, f"{fld}.friction", b.friction, hyst.k0 if hyst else None) \
+        if b.friction else None
+    _nonneg(file, f"{fld}.viscous_N_s_per_m", b.viscous_N_s_per_m, MAX_DAMPING_N_S_PER_M, "N·s/m")
+    if b.fps is not None:
+        _check_fps_spec(file, fld, b.fps)
+    if b.tfp is not None:
+        _check_tfp_spec(file, fld, b.tfp)
+    if hyst is None and fric is None and not b.viscous_N_s_per_m and b.fps is None and b.tfp is None:
+        raise InputError(file, fld, "bearing has no hysteresis, friction, viscous, fps or tfp law")
+    return Bearing(b.name or f"bearing{i}", _plan_point(file, f"{fld}.position_m", b.position_m),
+                   hyst, fric, b.viscous_N_s_per_m, b.fps, tfp=b.tfp,
+                   group=b.group.strip() or default_bearing_group(b))
+
+
 def load_model_spec(path: Path) -> ModelSpec:
     """The typed, unresolved model spec of a model YAML (schema checks only; resolve and
     validate it with :func:`model_from_spec`).  Raises InputError."""
@@ -835,25 +920,16 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
             a = L.torsional_radius_m / math.sqrt(2)
             for j, (sx, sy) in enumerate(((1, 1), (-1, 1), (-1, -1), (1, -1))):
                 bearings.append(Bearing(f"lumped_q{j + 1}", com + a * np.array([sx, sy]),
-                                        _scaled_law(hyst, 0.25), _scaled_law(fric, 0.25), c / 4, None, True))
+                                        _scaled_law(hyst, 0.25), _scaled_law(fric, 0.25), c / 4, None, True,
+                                        group="lumped"))
         else:
-            bearings.append(Bearing("lumped", com, hyst, fric, c, None, True))
+            bearings.append(Bearing("lumped", com, hyst, fric, c, None, True, group="lumped"))
     bearing_names = set()
     for i, b in enumerate(iso.bearings):
-        fld = f"isolation.bearings[{i}]"
-        check_unique_name(file, fld, b.name or f"bearing{i}", bearing_names, "bearing")
-        hyst = _resolve_hysteresis(file, f"{fld}.hysteresis", b.hysteresis, None) if b.hysteresis else None
-        fric = _resolve_friction(file, f"{fld}.friction", b.friction, hyst.k0 if hyst else None) \
-            if b.friction else None
-        _nonneg(file, f"{fld}.viscous_N_s_per_m", b.viscous_N_s_per_m, MAX_DAMPING_N_S_PER_M, "N·s/m")
-        if b.fps is not None:
-            _check_fps_spec(file, fld, b.fps)
-        if b.tfp is not None:
-            _check_tfp_spec(file, fld, b.tfp)
-        if hyst is None and fric is None and not b.viscous_N_s_per_m and b.fps is None and b.tfp is None:
-            raise InputError(file, fld, "bearing has no hysteresis, friction, viscous, fps or tfp law")
-        bearings.append(Bearing(b.name or f"bearing{i}", _plan_point(file, f"{fld}.position_m", b.position_m),
-                                hyst, fric, b.viscous_N_s_per_m, b.fps, tfp=b.tfp))
+        try:
+            bearings.append(_bearing(file, i, b, bearing_names))
+        except InputError as e:  # the bearing's name alongside its index
+            raise InputError(e.file, e.field, f"bearing {excerpt(b.name or f'bearing{i}')!r}: {e.problem}") from None
     if not bearings:
         raise InputError(file, "isolation", "no isolation system: give lumped or bearings")
     _check_fps_support(file, floors, dofs, ss.model == "rigid", bearings)
