@@ -78,7 +78,8 @@ class NewmarkBuilding(LeafSystem):
     """One building (or a batch of copies) stepped by :class:`NewmarkConfig`.
 
     Discrete state: [q, v, a (the plant's nv each, plan DOFs: q = v order), each bank's
-    internal states, the dissipated and the input energy (J)].  Numeric parameters: each
+    internal states, the energy dissipated by each bank and by the superstructure's damping,
+    the input energy (J)].  Numeric parameters: each
     bank's parameter table and plan arms, and [λk, λc] per copy (the layout of the
     continuous diagram, so :meth:`copy_parameters_from` transfers a candidate).  Outputs
     ``plant_state``, ``generalized_acceleration`` (a), ``sensor_accelerations`` and
@@ -100,7 +101,8 @@ class NewmarkBuilding(LeafSystem):
         self.nz = int(sum(self._nz))
         self._zofs = np.concatenate([[0], np.cumsum(self._nz)]).astype(int)
         self._bpofs = np.concatenate([[0], np.cumsum([b.nb for b in self.banks])]).astype(int)
-        self._xi = self.DeclareDiscreteState(BasicVector(np.zeros(3 * nv + self.nz + 2)))
+        self.n_banks = len(self.banks)
+        self._xi = self.DeclareDiscreteState(BasicVector(np.zeros(3 * nv + self.nz + self.n_banks + 2)))
         self._p = [self.DeclareNumericParameter(BasicVector(np.zeros(b.nb * len(b.param_names)))) for b in self.banks]
         self._arm = [self.DeclareNumericParameter(BasicVector(b.r.ravel())) for b in self.banks]
         self._lam = self.DeclareNumericParameter(BasicVector(np.zeros(2 * self.C)))
@@ -169,6 +171,8 @@ class NewmarkBuilding(LeafSystem):
         cols = tuple(np.ascontiguousarray(getattr(el, f)[order], dt) for f, dt in (
             ("kind", np.int64), ("k_N_per_m", float), ("u_y_m", float), ("F0_N", float), ("k_r_N_per_m", float),
             ("slow_to_fast", float), ("v_ref_m_s", float), ("c_N_s_per_m", float), ("state", np.int64)))
+        bank_of = np.searchsorted(self._bpofs, el.bearing[order], side="right") - 1
+        cols = cols + (np.ascontiguousarray(bank_of, np.int64),)
         lam = np.asarray(context.get_numeric_parameter(self._lam).get_value()).reshape(self.C, 2).copy()
         value.set_value(dict(start=start.astype(np.int64), bp_of=el.bearing[order].astype(np.int64),
                              bp_r=np.ascontiguousarray(np.concatenate(arms)), bp_copy=bp_copy, cols=cols, lam=lam))
@@ -193,15 +197,15 @@ class NewmarkBuilding(LeafSystem):
         return context.get_discrete_state_vector().CopyToVector()
 
     def split(self, x):
-        """(q, v, a, [z per bank], [E_diss, E_in]) of a state vector."""
+        """(q, v, a, [z per bank], [E_bank …, E_damping, E_in]) of a state vector (J)."""
         nv, z = self.nv, x[3 * self.nv: 3 * self.nv + self.nz]
         zs = [z[self._zofs[j]:self._zofs[j + 1]].reshape(b.nb, -1) for j, b in enumerate(self.banks)]
-        return x[:nv], x[nv:2 * nv], x[2 * nv:3 * nv], zs, x[-2:]
+        return x[:nv], x[nv:2 * nv], x[2 * nv:3 * nv], zs, x[3 * nv + self.nz:]
 
     def set_initial_state(self, context, q, v, z_list, ground_m_s2=np.zeros(3), applied_N=None):
         """State [q, v, a0, z, 0, 0] with a0 from the equilibrium at t = 0:
         M·a0 = τ_b(q, v, z) − (C·v + K·q) + G·a_g + τ_applied."""
-        x = np.concatenate([q, v, np.zeros(self.nv)] + [np.ravel(z) for z in z_list] + [np.zeros(2)])
+        x = np.concatenate([q, v, np.zeros(self.nv)] + [np.ravel(z) for z in z_list] + [np.zeros(self.n_banks + 2)])
         context.get_mutable_discrete_state_vector().SetFromVector(x)
         e = self._el.Eval(context)
         _, f, _ = self._point_forces(x, e)

@@ -77,10 +77,11 @@ interpolated linearly between the step's ends."""
 
 @numba.njit(cache=True)
 def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy, it, e0, e1, bp_of, bp_r,
-               kind, k, uy, F0, kr, rho, vref, cc, zoff, fa, fb, zold):
+               kind, k, uy, F0, kr, rho, vref, cc, zoff, fa, fb, zold, ebank, dacc):
     """One step h of one copy (DOFs o:o+n of q, v, a; elements e0:e1), in place.  fa, fb (n)
-    the external forces at its start and end.  Returns (converged, iterations, dissipated J,
-    input work J)."""
+    the external forces at its start and end.  Adds the dissipated energy (J) of each bank
+    (element j's bank: ebank[j]) and of the superstructure's damping (last entry) to dacc.
+    Returns (converged, iterations, input work J)."""
     q0, v0, a0 = x[o:o + n].copy(), x[nv + o:nv + o + n].copy(), x[2 * nv + o:2 * nv + o + n].copy()
     for j in range(e0, e1):
         if zoff[j] >= 0:
@@ -169,7 +170,7 @@ def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy,
                     J[idx[p_], idx[s_]] += Jb[p_, s_]
         a = a - np.linalg.solve(J, r)
     # energy over the step: slip work, superstructure damping, external work (trapezoid)
-    diss, inp = 0.0, 0.0
+    inp = 0.0
     X0 = q0[ix] if ix >= 0 else 0.0
     Y0 = q0[iy] if iy >= 0 else 0.0
     T0 = q0[it] if it >= 0 else 0.0
@@ -183,26 +184,28 @@ def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy,
             u = _yield(kind[j], k[j], uy[j], F0[j], kr[j], rho[j], vref[j], np.sqrt(dx * dx + dy * dy),
                        np.sqrt(vx * vx + vy * vy))
             zo = 3 * nv + zoff[j]
-            diss += k[j] * u * np.hypot(x[zo] - zold[zoff[j]], x[zo + 1] - zold[zoff[j] + 1])
+            dacc[ebank[j]] += k[j] * u * np.hypot(x[zo] - zold[zoff[j]], x[zo + 1] - zold[zoff[j] + 1])
         elif kind[j] == VISCOUS:
             dx, dy, vx, vy, _, _ = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
             dx0, dy0, vx0, vy0, _, _ = _point(X0, Y0, T0, XD0, YD0, TD0, bp_r[b, 0], bp_r[b, 1])
-            diss += cc[j] * (0.5 * (vx0 + vx) * (dx - dx0) + 0.5 * (vy0 + vy) * (dy - dy0))
+            dacc[ebank[j]] += cc[j] * (0.5 * (vx0 + vx) * (dx - dx0) + 0.5 * (vy0 + vy) * (dy - dy0))
     for i in range(n):
         dq = q[i] - q0[i]
         for jj in range(n):
-            diss += 0.5 * D[i, jj] * (v0[jj] + v[jj]) * dq
+            dacc[dacc.shape[0] - 1] += 0.5 * D[i, jj] * (v0[jj] + v[jj]) * dq
         inp += 0.5 * (fa[i] + fb[i]) * dq
         x[o + i] = q[i]
         x[nv + o + i] = v[i]
         x[2 * nv + o + i] = a[i]
-    return converged, itn, diss, inp
+    return converged, itn, inp
 
 
 @numba.njit(cache=True)
 def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base, el_start, bp_of,
-         bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, fext0, fext1):
-    """Advance the state x = [q, v, a, z, E_diss, E_in] (nv, nv, nv, nz, 1, 1) by one step, in
+         bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, ebank, fext0, fext1):
+    """Advance the state x = [q, v, a, z, E_bank (B), E_damping, E_in] (nv, nv, nv, nz, B, 1, 1;
+    the dissipated energy of each bank and of the superstructure's damping, the input work, J)
+    by one step, in
     place.  Mb (C, n, n) per-copy mass blocks; Kc (m, m) the condensed stiffness at the local
     DOFs ``cond`` (C, m) (m = 0: rigid) with [λk, λc] per copy in ``lam``
     (a = λc·λk² if ``table4`` else λc·λk); base (C, 3) local indices of the base's x, y, rz
@@ -215,7 +218,9 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
     zold = x[3 * nv: 3 * nv + nz].copy()
     worst = 1
     ok = True
-    diss, inp = 0.0, 0.0
+    nb_ = x.shape[0] - 3 * nv - nz - 1  # banks + damping
+    diss = np.zeros(nb_)
+    inp = 0.0
     K = np.zeros((n, n))
     D = np.zeros((n, n))
     fa = np.zeros(n)
@@ -239,15 +244,14 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
             n_sub = 2 ** level
             if level > 0:
                 x[:] = saved
-            d_c, i_c, good = 0.0, 0.0, True
+            d_c, i_c, good = np.zeros(nb_), 0.0, True
             for s_ in range(n_sub):
                 for i in range(n):
                     fa[i] = fext0[o + i] + (fext1[o + i] - fext0[o + i]) * s_ / n_sub
                     fb[i] = fext0[o + i] + (fext1[o + i] - fext0[o + i]) * (s_ + 1) / n_sub
-                conv, _, dd, di = _copy_step(x, nv, nz, o, n, h / n_sub, gamma, beta, tol, max_it, Mb[c], K, D,
-                                             ix, iy, it, e0, e1, bp_of, bp_r, kind, k, uy, F0, kr, rho, vref,
-                                             cc, zoff, fa, fb, zold)
-                d_c += dd
+                conv, _, di = _copy_step(x, nv, nz, o, n, h / n_sub, gamma, beta, tol, max_it, Mb[c], K, D,
+                                         ix, iy, it, e0, e1, bp_of, bp_r, kind, k, uy, F0, kr, rho, vref,
+                                         cc, zoff, fa, fb, zold, ebank, d_c)
                 i_c += di
                 if not conv:
                     good = False
@@ -259,13 +263,14 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
         worst = max(worst, n_sub)
         diss += d_c
         inp += i_c
-    x[3 * nv + nz] += diss
-    x[3 * nv + nz + 1] += inp
+    for b in range(nb_):
+        x[3 * nv + nz + b] += diss[b]
+    x[x.shape[0] - 1] += inp
     return worst if ok else -worst
 
 
 @numba.njit(cache=True)
-def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho, vref, cc, zoff):
+def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho, vref, cc, zoff, ebank):
     """Deformation d (nbp, 2, m), force on the base (nbp, 2, N) of every bearing point and the
     stored energy (J) at the state x (the committed plastic displacements); base_all (C, 3)
     the base's x, y, rz indices in q (−1 absent)."""
@@ -305,13 +310,13 @@ def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho
 
 @numba.njit(cache=True)
 def steps(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base, el_start, bp_of,
-          bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, F):
+          bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, ebank, F):
     """len(F) − 1 consecutive :func:`step` calls; F (n + 1, nv) the external forces at the
     step ends.  Returns (split steps, unconverged steps)."""
     n_split, n_bad = 0, 0
     for s in range(F.shape[0] - 1):
         r = step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base, el_start, bp_of,
-                 bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, F[s], F[s + 1])
+                 bp_r, kind, k, uy, F0, kr, rho, vref, cc, zoff, ebank, F[s], F[s + 1])
         if r < 0:
             n_bad += 1
         elif r > 1:

@@ -55,8 +55,18 @@ class Accelerometers:
     def _take(a, idx):
         return np.where(idx >= 0, np.take(a, np.maximum(idx, 0), axis=1), 0.0)
 
+    CHUNK = 256
+    """Samples per block of :meth:`__call__` (its rotation matrices are (T, n, 3, 3): blocks
+    keep the memory of long batched records bounded)."""
+
     def __call__(self, q, v, vdot, ag):
         q, v, vdot, ag = (np.atleast_2d(np.asarray(a, float)) for a in (q, v, vdot, ag))
+        if len(q) > self.CHUNK:
+            return np.concatenate([self._block(q[i:i + self.CHUNK], v[i:i + self.CHUNK], vdot[i:i + self.CHUNK],
+                                               ag[i:i + self.CHUNK]) for i in range(0, len(q), self.CHUNK)])
+        return self._block(q, v, vdot, ag)
+
+    def _block(self, q, v, vdot, ag):
         Q = [self._take(q, self.qi[:, k]) for k in range(6)]        # (T, n) each
         V = [self._take(v, self.vi[:, k]) for k in range(6)]
         A = [self._take(vdot, self.vi[:, k]) for k in range(6)]

@@ -308,8 +308,12 @@ class Runner:
         Q, V = X[:, :nv].reshape(len(X), C, -1), X[:, nv:2 * nv].reshape(len(X), C, -1)
         kin = 0.5 * np.einsum("tci,cij,tcj->t", V, nm.Mb, V)
         pot = 0.5 * np.einsum("tci,cij,tcj->t", Q, Kb, Q)
+        E = X[:, 3 * nv + nm.nz:]
         en = {"kinetic": kin, "potential": np.zeros(len(X)), "stiffness_stored": pot,
-              "bearing_stored": bearing_stored, "dissipated_total": X[:, -2], "input_ground": X[:, -1]}
+              "bearing_stored": bearing_stored, "superstructure_damping": E[:, nm.n_banks],
+              "dissipated_total": E[:, :-1].sum(1), "input_ground": E[:, -1]}
+        for j, kind in enumerate(nm.kinds):
+            en[f"{kind}_dissipated"] = E[:, j]
         en["mechanical"] = kin + pot + bearing_stored
         en["input_total"] = en["mechanical"][0] + en["input_ground"]
         en["balance_residual"] = en["mechanical"] + en["dissipated_total"] - en["input_total"]

@@ -97,15 +97,25 @@ class Objective:
     """Filtered, weighted, variance-normalised squared error of predictions against data."""
 
     def __init__(self, measured: dict, fs_hz: float, channel_names: dict, lowpass_hz=0.0, skip_s=0.0,
-                 weights=None):
+                 weights=None, rest_before_s=0.0):
         self.fs, self.fc = fs_hz, lowpass_hz
         self.start = int(round(skip_s * fs_hz))
+        self.lead = int(round(rest_before_s * fs_hz)) if lowpass_hz > 0 else 0
         self.raw = {k: np.asarray(v, float) for k, v in measured.items()}
-        self.meas = {k: lowpass(v, fs_hz, lowpass_hz)[self.start:] for k, v in self.raw.items()}
+        self.meas = {k: self._filter(v)[self.start:] for k, v in self.raw.items()}
         self.names = channel_names
         w = weights or {}
         self.w = {k: np.array([w.get(c, 1.0) for c in channel_names[k]]) for k in measured}
         self.var = {k: np.maximum(np.var(m, axis=0), 1e-30) for k, m in self.meas.items()}
+
+    def _filter(self, y: np.ndarray) -> np.ndarray:
+        """The low-pass of ``y`` (n, ...) with ``lead`` samples of rest (zeros) before it,
+        cut back to its n samples (IdentifyOptions.rest_before_s): a linear map of y."""
+        if self.lead <= 0:
+            return lowpass(y, self.fs, self.fc)
+        y = np.asarray(y, float)
+        padded = np.concatenate([np.zeros((self.lead,) + y.shape[1:]), y], axis=0)
+        return lowpass(padded, self.fs, self.fc)[self.lead:]
 
     def _on_record(self, test: str, predicted: np.ndarray) -> np.ndarray:
         """The prediction cut to the measured record's length; a failed or short run is
@@ -117,7 +127,7 @@ class Objective:
         return p
 
     def residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
-        return lowpass(self._on_record(test, predicted), self.fs, self.fc)[self.start:] - self.meas[test]
+        return self._filter(self._on_record(test, predicted))[self.start:] - self.meas[test]
 
     def raw_residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
         """Unfiltered residuals over the whole record (the skipped start included)."""
@@ -131,7 +141,7 @@ class Objective:
         cols = np.arange(n)[columns]
         E = np.zeros((n, len(cols)))
         E[cols, np.arange(len(cols))] = 1.0
-        return lowpass(E, self.fs, self.fc)[self.start:]
+        return self._filter(E)[self.start:]
 
     def filter_transpose(self, test: str, X: np.ndarray, block: int = 256) -> np.ndarray:
         """Fᵀ·X (n_raw × m) for X (n_fit × m), built ``block`` columns of F at a time (memory

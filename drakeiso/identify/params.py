@@ -41,6 +41,9 @@ class ParameterSpec:
     """One value per test (e.g. u0) instead of one shared value."""
     initial: float = float("nan")
     """Starting value (default: the model's value, or the geometric/arithmetic mid-point)."""
+    initial_per_test: dict[str, float] = dc.field(default_factory=dict)
+    """A per-test parameter's starting value per test name (overrides ``initial`` for the
+    tests it names)."""
 
 
 @dc.dataclass
@@ -79,6 +82,16 @@ class IdentifyOptions:
     With a rigid-superstructure model on real data, a cut-off below the first
     superstructure frequency keeps the post-release burst out of the fit."""
     skip_s: float = 0.0
+    rest_before_s: float = 0.0
+    """Rest (zero acceleration), s, put before the measured and the simulated records
+    before the low-pass (``lowpass_hz``) and cut off after it (0: none; scipy's odd
+    extension of the record then applies at its start).  A released building was held
+    still: its acceleration steps at the release from 0 to the release force over the mass.
+    The low-pass then sees that step in both signals instead of extending the first sample,
+    which an anti-alias filter of the recorder has smoothed (a zero-phase one takes about
+    half the step there, measured on OpenSees-made records at 80 Hz / 200 Hz); with the odd
+    extension that one sample set the low-passed start (J at the truth 0.08 on clean
+    OpenSees-made data, nearly all of it there)."""
     """Seconds after the release left out of the objective."""
     fit_window_s: float = 0.0
     """End of the fit window, s after the start of each record (0: the whole record); the
@@ -98,6 +111,19 @@ class IdentifyOptions:
     """Channel weights (default 1).  With ``channels: centre_of_mass`` the keys are the
     combined channels (cm_x, cm_y, cm_rz), and a sensor of weight 0 is left out of the
     combination."""
+    release_coordinate: str = "displacement"
+    """How the search (CMA-ES and Levenberg–Marquardt) moves each release amplitude u0
+    (test.initial_displacement): ``displacement`` linearly (log) between its bounds, or
+    ``force``: through the lumped hysteretic device's virgin-loading force per unit mass at
+    the release, g(u0) = ω0²·min(u0, u_y) + ω1²·(min(u0, u_B) − u_y)⁺ + ω2²·(u0 − u_B)⁺
+    (m/s², ω_i = 2π·f_i; BHM: no third branch): the coordinate is g, linear between
+    g(lower) and g(upper) of the STARTING u_y, u_B, f0, f1, f2, and u0 = g⁻¹ under the
+    candidate's own ones (clipped to u0's bounds; :func:`values_of`).  g(u0) plus the friction
+    force is the first sample of the released acceleration, which the data pin down; with
+    u0 itself searched, a release beyond u_B trades u0 against f2 along a curved valley
+    (same g, u0 up, f2 down).  Reported values and standard errors stay in u0 (m).  On
+    the clean five-test OpenSees-made Solarino data (rest_before_s 2 s) CMA-ES was not faster
+    with it (J 1.5e-3 after 2060 evaluations, 2.6e-4 after ~2000 with ``displacement``)."""
     channels: str = "sensors"
     """What the objective compares: ``sensors`` (every accelerometer channel), or
     ``centre_of_mass``: the building's centre-of-mass acceleration and rotational
@@ -113,6 +139,13 @@ class IdentifyOptions:
     so error control would step for the worst copy); 0: error-controlled RK3 at ``accuracy``."""
     accuracy: float = 1e-4
     """Integrator accuracy when ``step_s`` is 0."""
+    scheme: str = "auto"
+    """How the fits integrate when ``step_s`` > 0: ``newmark`` (the fixed-step implicit scheme
+    of drakeiso.newmark at ``newmark_step_s``), ``rk3`` (fixed-step RK3 at ``step_s``), or
+    ``auto``: newmark for every model it can step, rk3 otherwise (FPS, TFP, Bouc–Wen)."""
+    newmark_step_s: float = 0.001
+    """Step of the Newmark scheme, s (made smaller, if needed, to divide the records' sample
+    interval)."""
     final_accuracy: float = 0.0
     """If > 0: after the fixed-step refinement on the final window, a short one (at most
     drakeiso.identify.core.FINAL_ITERATIONS iterations), the reported objective, NRMSE and
@@ -142,6 +175,10 @@ class Parameter:
     log: bool
     test: typing.Optional[str]  # test name for per-test parameters
     initial: float
+    backbone: typing.Optional[dict] = None
+    """options.release_coordinate = force, u0 only: {u_y, u_B, f0, f1, f2} -> ("index", j)
+    (the j-th search coordinate) or ("value", v) (the model's fixed value, m or Hz); u_B and
+    f2 absent for a BHM device; "range": (g_lo, g_hi), m/s², the coordinate's ends."""
 
     def to_unit(self, value: float) -> float:
         if self.log:
@@ -193,7 +230,7 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
     spec = load_typed_yaml(path, SpecFile, "parameter spec")
     if not spec.parameters:
         raise InputError(path, "parameters", "no parameters to identify")
-    for fld in ("lowpass_hz", "skip_s", "fit_window_s", "step_s", "polish_step_s"):
+    for fld in ("lowpass_hz", "skip_s", "rest_before_s", "fit_window_s", "step_s", "polish_step_s"):
         if not getattr(spec.options, fld) >= 0:
             raise InputError(path, f"options.{fld}", f"must be >= 0, got {getattr(spec.options, fld)}")
     _check_option_ranges(path, spec.options)
@@ -224,8 +261,12 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
         if p.path == TEST_U0_PATH:
             if not p.per_test:
                 raise InputError(path, f"{fld}.per_test", f"{TEST_U0_PATH} is per test: set per_test: true")
+            for t in p.initial_per_test:
+                if t not in test_names:
+                    raise InputError(path, f"{fld}.initial_per_test", f"unknown test {t!r} (tests: {', '.join(test_names)})")
             for t in test_names:
                 init = p.initial if math.isfinite(p.initial) else nominal_u0.get(t, float("nan"))
+                init = float(p.initial_per_test.get(t, init))
                 out.append(Parameter(f"{p.name}[{t}]", p.path, p.lower, p.upper, p.scale == "log", t,
                                      _initial(init, p)))
             continue
@@ -240,7 +281,47 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
             raise InputError(path, f"{fld}.per_test", "only test.initial_displacement can be per test")
         init = p.initial if math.isfinite(p.initial) else float(current)
         out.append(Parameter(p.name, p.path, p.lower, p.upper, p.scale == "log", None, _initial(init, p)))
+    if spec.options.release_coordinate not in ("displacement", "force"):
+        raise InputError(path, "options.release_coordinate",
+                         f"must be displacement or force, got {spec.options.release_coordinate!r}")
+    if spec.options.release_coordinate == "force":
+        _attach_backbone(path, model_spec, out)
     return out, spec.options
+
+
+_BACKBONE_PATHS = {"u_y": "u_y_m", "u_B": "u_B_m", "f0": "f0_Hz", "f1": "f1_Hz", "f2": "f2_Hz"}
+_HYSTERESIS = "isolation.lumped.hysteresis"
+
+
+def _attach_backbone(path, model_spec, params: typing.List[Parameter]) -> None:
+    """Give each u0 parameter the device's backbone (IdentifyOptions.release_coordinate)."""
+    field = "options.release_coordinate"
+    try:
+        kind = get_path(model_spec, f"{_HYSTERESIS}.model")
+    except KeyError:
+        raise InputError(path, field, "force needs a lumped THM or BHM device (isolation.lumped.hysteresis)") from None
+    if kind not in ("THM", "BHM"):
+        raise InputError(path, field, f"force needs a THM or BHM lumped device, the model has {kind!r}")
+    keys = ["u_y", "f0", "f1"] + (["u_B", "f2"] if kind == "THM" else [])
+    index = {p.path: j for j, p in enumerate(params)}
+    bb = {}
+    for k in keys:
+        full = f"{_HYSTERESIS}.{_BACKBONE_PATHS[k]}"
+        if full in index:
+            bb[k] = ("index", index[full])
+        else:
+            v = get_path(model_spec, full)
+            if not isinstance(v, (int, float)) or not v > 0:
+                raise InputError(path, field, f"force needs a positive {full}, the model has {v!r}")
+            bb[k] = ("value", float(v))
+    start = np.array([q.initial for q in params])
+    for p in params:
+        if p.path == TEST_U0_PATH:
+            if p.log:
+                raise InputError(path, field, f"force needs a linear-scale {p.name} (scale: log given)")
+            p.backbone = dict(bb)
+            b0 = _backbone_of(p, start)
+            p.backbone["range"] = (backbone_acceleration(p.lower, b0), backbone_acceleration(p.upper, b0))
 
 
 def _check_option_ranges(path, o: IdentifyOptions):
@@ -267,6 +348,10 @@ def _check_option_ranges(path, o: IdentifyOptions):
             raise InputError(path, f"options.{fld}", f"must be >= 0, got {getattr(o, fld)}")
     if not 0 < o.accuracy < 1:
         raise InputError(path, "options.accuracy", f"must be in (0, 1), got {o.accuracy}")
+    if o.scheme not in ("auto", "newmark", "rk3"):
+        raise InputError(path, "options.scheme", f"must be auto, newmark or rk3, got {o.scheme!r}")
+    if not 0 < o.newmark_step_s <= 0.01:
+        raise InputError(path, "options.newmark_step_s", f"must be in (0, 0.01] s, got {o.newmark_step_s}")
     if o.step_s > 1.0 or o.polish_step_s > 1.0:
         raise InputError(path, "options.step_s" if o.step_s > 1.0 else "options.polish_step_s",
                          "an integration step above 1 s cannot resolve an isolated building")
@@ -314,9 +399,53 @@ def _initial(value, p: ParameterSpec) -> float:
     return math.sqrt(p.lower * p.upper) if p.scale == "log" else 0.5 * (p.lower + p.upper)
 
 
+def _backbone_of(p: Parameter, values) -> tuple:
+    """(u_y m, u_B m, ω0², ω1², ω2² in 1/s²) of the device for parameter values (u_B = inf
+    for BHM)."""
+    def get(key, default=None):
+        if key not in p.backbone or key == "range":
+            return default
+        kind, v = p.backbone[key]
+        return float(values[v]) if kind == "index" else float(v)
+    w2 = lambda f: (2 * math.pi * f) ** 2  # noqa: E731
+    return (get("u_y"), get("u_B", math.inf), w2(get("f0")), w2(get("f1")), w2(get("f2", 0.0)))
+
+
+def backbone_acceleration(u_m: float, bb: tuple) -> float:
+    """g(u) of IdentifyOptions.release_coordinate, m/s², for bb = (u_y, u_B, ω0², ω1², ω2²)."""
+    uy, uB, a0, a1, a2 = bb
+    return a0 * min(u_m, uy) + a1 * max(min(u_m, uB) - uy, 0.0) + a2 * max(u_m - uB, 0.0)
+
+
+def _inverse_backbone(g: float, bb: tuple) -> float:
+    uy, uB, a0, a1, a2 = bb
+    gy = a0 * uy
+    if g <= gy:
+        return g / a0
+    gB = gy + a1 * (uB - uy) if math.isfinite(uB) else math.inf
+    if g <= gB:
+        return uy + (g - gy) / a1
+    return uB + (g - gB) / a2
+
+
 def unit_vector(params: typing.List[Parameter], values) -> np.ndarray:
-    return np.array([p.to_unit(v) for p, v in zip(params, values)])
+    """The normalised search coordinates of parameter ``values`` (inverse of :func:`values_of`)."""
+    x = [p.to_unit(v) for p, v in zip(params, values)]
+    for j, p in enumerate(params):
+        if p.backbone is not None:
+            lo, hi = p.backbone["range"]
+            x[j] = (backbone_acceleration(float(values[j]), _backbone_of(p, values)) - lo) / (hi - lo)
+    return np.array(x)
 
 
 def values_of(params: typing.List[Parameter], x) -> np.ndarray:
-    return np.array([p.from_unit(xi) for p, xi in zip(params, x)])
+    """Parameter values of the normalised search coordinates ``x`` (each clipped to [0, 1]);
+    a u0 under release_coordinate = force is the inverse of the backbone g at
+    g_lo + x·(g_hi − g_lo) (IdentifyOptions.release_coordinate)."""
+    v = np.array([p.from_unit(xi) for p, xi in zip(params, x)])
+    for j, p in enumerate(params):
+        if p.backbone is not None:
+            lo, hi = p.backbone["range"]
+            xj = min(max(float(x[j]), 0.0), 1.0)
+            v[j] = min(max(_inverse_backbone(lo + xj * (hi - lo), _backbone_of(p, v)), p.lower), p.upper)
+    return v

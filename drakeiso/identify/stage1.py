@@ -23,6 +23,7 @@ from drakeiso.identify.core import Objective
 from drakeiso.identify.params import TEST_U0_PATH, load_spec, set_path
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
 from drakeiso.io.model_file import load_model_spec, model_from_spec
+from drakeiso.newmark import NewmarkConfig, newmark_supported
 from drakeiso.optimize import NUMERICAL_FAILURES
 from drakeiso.simulate import Excitation, Runner
 
@@ -110,18 +111,35 @@ class DiagramProblem:
         self.set_fit_window(o.fit_window_s)
 
     def set_integrator(self, step_s: float, accuracy: float):
-        """RK3 with the fixed step ``step_s`` (s), or error-controlled at ``accuracy`` when
-        ``step_s`` is 0 (the batched copies then share the step of the worst one)."""
+        """A fixed step when ``step_s`` > 0: the Newmark scheme (options.scheme,
+        options.newmark_step_s) or RK3 at ``step_s`` (s); error-controlled RK3 at ``accuracy``
+        when ``step_s`` is 0 (the batched copies then share the step of the worst one)."""
         if getattr(self, "_integrator", None) == (step_s, accuracy):
             return self
         self._integrator = (step_s, accuracy)
-        self.config = (SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step_s,
-                                       use_error_control=False, publish_every_time_step=False)
-                       if step_s > 0 else
-                       SimulatorConfig(integration_scheme="runge_kutta3", accuracy=accuracy,
-                                       max_step_size=0.01, publish_every_time_step=False))
+        if step_s > 0 and self._use_newmark():
+            dt = min(t.dt_s for t in self.dataset.tests)
+            n = max(1, int(np.ceil(dt / self.opts.newmark_step_s - 1e-9)))
+            self.config = NewmarkConfig(time_step_s=dt / n)
+        else:
+            self.config = (SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step_s,
+                                           use_error_control=False, publish_every_time_step=False)
+                           if step_s > 0 else
+                           SimulatorConfig(integration_scheme="runge_kutta3", accuracy=accuracy,
+                                           max_step_size=0.01, publish_every_time_step=False))
         self._runners = {}  # built again with the new configuration
         return self
+
+    def _use_newmark(self) -> bool:
+        scheme = getattr(self.opts, "scheme", "auto")
+        if scheme == "rk3":
+            return False
+        ok = newmark_supported(MakeIsolatedBuildingDiagram(self.model))
+        if scheme == "newmark" and not ok:
+            raise InputError(self.model_path, "options.scheme",
+                             "newmark cannot step this model (FPS, TFP or Bouc–Wen bearings, or vertical DOFs); "
+                             "use auto or rk3")
+        return ok
 
     def set_fit_window(self, window_s: float):
         """Fit (and simulate) the first ``window_s`` seconds of each record (0: all); the
@@ -134,7 +152,7 @@ class DiagramProblem:
         self.objective = Objective({t.name: self.fit_measured(t)[: self.n_fit[t.name]]
                                     for t in self.dataset.tests}, fs,
                                    {t.name: self.fit_channels(t) for t in self.dataset.tests},
-                                   o.lowpass_hz, o.skip_s, o.weights)
+                                   o.lowpass_hz, o.skip_s, o.weights, getattr(o, "rest_before_s", 0.0))
         return self
 
     def _combination(self, test):

@@ -9,6 +9,7 @@ Manifest (README.md, "Dataset")::
         file: tests/test5.csv      # relative to this manifest
         direction: [1.0, 0.0]      # release: plan direction of the imposed displacement
         initial_displacement: 0.11 # release: nominal value, m (a starting guess)
+        release_time_s: 1.0        # release, optional: time of the release in the CSV, s
       - name: eq1
         kind: ground_motion
         file: tests/eq1.csv
@@ -67,6 +68,11 @@ class TestSpec:
             displacement (any non-zero length; normalised on load).
         initial_displacement: release only, optional: nominal imposed displacement, m
             (a starting guess for identification, not the truth).
+        release_time_s: release only, optional (default 0): time of the release in the
+            CSV's time column, s.  The record before it (the hold at u0) is dropped on load
+            and the time shifted, so that t = 0 is the release (the first sample is the
+            released state, the initial condition of drakeiso's simulation).  It must fall
+            on a sample (within 1e-3 of the interval) and leave at least 2 samples.
         ground_channels: optional map axis (``x``/``y``/``z``) → CSV column holding the
             ground acceleration, m/s², along that axis; required for ``ground_motion``.
     """
@@ -78,6 +84,7 @@ class TestSpec:
     file: str = ""
     direction: Optional[list[float]] = None
     initial_displacement: Optional[float] = None
+    release_time_s: Optional[float] = None
     ground_channels: dict[str, str] = field(default_factory=dict)
 
 
@@ -114,6 +121,9 @@ class TestData:
         ground_channels: axis → CSV column the ground components came from (used again when
             writing; :func:`write_dataset` invents ``ground_<axis>`` names when empty).
         source: CSV path ("" if made in memory).
+        release_time_s: release: time of the release in ``time_s``, s (0 after
+            :func:`load_dataset`, which trims the record before it; a record made in memory
+            with a hold before the release carries it to the manifest's ``release_time_s``).
     """
 
     __test__ = False  # not a pytest test class
@@ -128,6 +138,7 @@ class TestData:
     ground_m_s2: Optional[np.ndarray] = None
     ground_channels: dict[str, str] = field(default_factory=dict)
     source: str = ""
+    release_time_s: float = 0.0
 
     def __post_init__(self) -> None:
         self.time_s = np.asarray(self.time_s, dtype=float).reshape(-1)
@@ -180,7 +191,8 @@ class Dataset:
 
 
 def load_dataset(path: str | os.PathLike, known_channels: set[str] | None = None,
-                 ignored_channels: set[str] = frozenset(), allow_outside_files: bool = False) -> Dataset:
+                 ignored_channels: set[str] = frozenset(), allow_outside_files: bool = False,
+                 keep_pre_release: bool = False) -> Dataset:
     """Load a manifest and its CSV files.
 
     Args:
@@ -191,6 +203,9 @@ def load_dataset(path: str | os.PathLike, known_channels: set[str] | None = None
         ignored_channels: columns to drop silently (the model marks them ignored).
         allow_outside_files: accept ``file:`` paths that resolve (symbolic links followed)
             outside the manifest's folder.  By default they are refused without being read.
+        keep_pre_release: keep the samples before a test's ``release_time_s`` (and its
+            time column as written; ``TestData.release_time_s`` then says where the release
+            is).  By default they are dropped and t = 0 is the release.
 
     Raises:
         InputError: naming the file and field, for any problem in the manifest or a CSV.
@@ -200,7 +215,7 @@ def load_dataset(path: str | os.PathLike, known_channels: set[str] | None = None
     _check_manifest(path, manifest)
     csv_paths = [resolve_data_file(path, f"tests[{i}].file", spec.file, allow_outside_files)
                  for i, spec in enumerate(manifest.tests)]  # every path checked before any is read
-    tests = [_load_test(path, i, spec, known_channels, set(ignored_channels), csv_path)
+    tests = [_load_test(path, i, spec, known_channels, set(ignored_channels), csv_path, keep_pre_release)
              for i, (spec, csv_path) in enumerate(zip(manifest.tests, csv_paths))]
     return Dataset(name=manifest.name, tests=tests, source=str(path))
 
@@ -275,7 +290,7 @@ def _check_spec(path: Path, where: str, spec: TestSpec) -> None:
     if spec.kind == "release":
         _check_release(path, where, spec)
     else:
-        for name in ("direction", "initial_displacement"):
+        for name in ("direction", "initial_displacement", "release_time_s"):
             if getattr(spec, name) is not None:
                 raise InputError(path, f"{where}.{name}",
                                  f"only for release tests, not {spec.kind}")
@@ -307,6 +322,9 @@ def _check_release(path: Path, where: str, spec: TestSpec) -> None:
     if x0 is not None and abs(x0) > MAX_RELEASE_M:
         raise InputError(path, f"{where}.initial_displacement",
                          f"{x0:g} m is implausibly large (at most {MAX_RELEASE_M:g} m)")
+    tr = spec.release_time_s
+    if tr is not None and not (np.isfinite(tr) and tr >= 0):
+        raise InputError(path, f"{where}.release_time_s", f"must be a finite time >= 0 s, got {tr}")
 
 
 def resolve_data_file(manifest_path: Path, field: str, name: str, allow_outside: bool = False) -> Path:
@@ -322,7 +340,8 @@ def resolve_data_file(manifest_path: Path, field: str, name: str, allow_outside:
 
 
 def _load_test(manifest_path: Path, index: int, spec: TestSpec,
-               known: set[str] | None, ignored: set[str], csv_path: Path | None = None) -> TestData:
+               known: set[str] | None, ignored: set[str], csv_path: Path | None = None,
+               keep_pre_release: bool = False) -> TestData:
     """Read the CSV of one test and sort its columns into channels and ground."""
     where = f"tests[{index}]"
     csv_path = manifest_path.parent / spec.file if csv_path is None else csv_path
@@ -344,11 +363,39 @@ def _load_test(manifest_path: Path, index: int, spec: TestSpec,
     if spec.direction is not None:
         direction = np.asarray(spec.direction, dtype=float)
         direction = direction / np.linalg.norm(direction)
+    release_time_s = 0.0
+    if spec.release_time_s:
+        trimmed = _trim_to_release(manifest_path, where, csv_path, data, float(spec.release_time_s))
+        if keep_pre_release:
+            release_time_s = float(spec.release_time_s)
+        else:
+            data = trimmed
+            ground, _ = _ground_matrix(manifest_path, where, spec, csv_path, columns, data)
     return TestData(
         name=spec.name, kind=spec.kind, time_s=data[:, 0], channel_names=channels,
         accelerations_m_s2=data[:, [index_of[c] for c in channels]],
         direction=direction, initial_displacement_m=spec.initial_displacement,
-        ground_m_s2=ground, ground_channels=dict(spec.ground_channels), source=str(csv_path))
+        ground_m_s2=ground, ground_channels=dict(spec.ground_channels), source=str(csv_path),
+        release_time_s=release_time_s)
+
+
+def _trim_to_release(manifest_path: Path, where: str, csv_path: Path, data: np.ndarray,
+                     release_time_s: float) -> np.ndarray:
+    """The rows of ``data`` from the sample at ``release_time_s`` (s) on, with the time
+    column shifted by it (t = 0 at the release)."""
+    t = data[:, 0]
+    dt = (t[-1] - t[0]) / max(len(t) - 1, 1)
+    k = int(np.argmin(np.abs(t - release_time_s)))
+    if abs(t[k] - release_time_s) > 1e-3 * dt:
+        raise InputError(manifest_path, f"{where}.release_time_s",
+                         f"{release_time_s:g} s is not a sample time of {csv_path.name} "
+                         f"({t[0]:g} .. {t[-1]:g} s every {dt:g} s)")
+    if len(t) - k < 2:
+        raise InputError(manifest_path, f"{where}.release_time_s",
+                         f"{release_time_s:g} s leaves fewer than 2 samples in {csv_path.name}")
+    out = data[k:].copy()
+    out[:, 0] -= t[k]
+    return out
 
 
 def _ground_matrix(manifest_path: Path, where: str, spec: TestSpec, csv_path: Path,
@@ -506,6 +553,8 @@ def _spec_dict(test: TestData, file: str) -> dict:
         entry["direction"] = [float(v) for v in test.direction]
     if test.initial_displacement_m is not None:
         entry["initial_displacement"] = float(test.initial_displacement_m)
+    if test.release_time_s:
+        entry["release_time_s"] = float(test.release_time_s)
     ground_columns = _ground_column_names(test)
     if ground_columns:
         entry["ground_channels"] = ground_columns
