@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""Write the synthetic ground motion that ships with drakeiso (not a recorded earthquake).
+"""Write drakeiso's synthetic ground motion (not a recorded earthquake).
 
-    python scripts/make_synthetic_motion.py [--out models/ground_motions/synthetic_pulse.AT2]
+    python scripts/make_synthetic_motion.py [--out out/ground_motions/synthetic_pulse.AT2]
 
 The record, sampled at DT_S = 0.01 s for DURATION_S = 20 s, is the sum of
 
@@ -58,7 +58,7 @@ def synthetic_acceleration_m_s2() -> np.ndarray:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=str(REPO / "models" / "ground_motions" / "synthetic_pulse.AT2"),
+    p.add_argument("--out", default=str(REPO / "out" / "ground_motions" / "synthetic_pulse.AT2"),
                    help="AT2 file to write")
     args = p.parse_args(argv)
     rec = GroundMotionRecord("synthetic_pulse", DT_S, synthetic_acceleration_m_s2(),
