@@ -102,7 +102,7 @@ class NewmarkBuilding(LeafSystem):
         self._zofs = np.concatenate([[0], np.cumsum(self._nz)]).astype(int)
         self._bpofs = np.concatenate([[0], np.cumsum([b.nb for b in self.banks])]).astype(int)
         self.n_banks = len(self.banks)
-        self._xi = self.DeclareDiscreteState(BasicVector(np.zeros(3 * nv + self.nz + self.n_banks + 2)))
+        self.DeclareDiscreteState(BasicVector(np.zeros(3 * nv + self.nz + self.n_banks + 2)))
         self._p = [self.DeclareNumericParameter(BasicVector(np.zeros(b.nb * len(b.param_names)))) for b in self.banks]
         self._arm = [self.DeclareNumericParameter(BasicVector(b.r.ravel())) for b in self.banks]
         self._lam = self.DeclareNumericParameter(BasicVector(np.zeros(2 * self.C)))

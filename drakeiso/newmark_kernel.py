@@ -270,6 +270,13 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
 
 
 @numba.njit(cache=True)
+def _base_state(x, nv, ix, iy, it):
+    """Base x, y, rz and their rates from [q; v] (nv each); absent DOFs (index −1) are 0."""
+    return (x[ix] if ix >= 0 else 0.0, x[iy] if iy >= 0 else 0.0, x[it] if it >= 0 else 0.0,
+            x[nv + ix] if ix >= 0 else 0.0, x[nv + iy] if iy >= 0 else 0.0, x[nv + it] if it >= 0 else 0.0)
+
+
+@numba.njit(cache=True)
 def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho, vref, cc, zoff, ebank):
     """Deformation d (nbp, 2, m), force on the base (nbp, 2, N) of every bearing point and the
     stored energy (J) at the state x (the committed plastic displacements); base_all (C, 3)
@@ -281,25 +288,13 @@ def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho
     z = x[3 * nv:]
     for b in range(n_bp):
         c = bp_copy[b]
-        ix, iy, it = base_all[c, 0], base_all[c, 1], base_all[c, 2]
-        X = x[ix] if ix >= 0 else 0.0
-        Y = x[iy] if iy >= 0 else 0.0
-        TH = x[it] if it >= 0 else 0.0
-        XD = x[nv + ix] if ix >= 0 else 0.0
-        YD = x[nv + iy] if iy >= 0 else 0.0
-        THD = x[nv + it] if it >= 0 else 0.0
+        X, Y, TH, XD, YD, THD = _base_state(x, nv, base_all[c, 0], base_all[c, 1], base_all[c, 2])
         dx, dy, _, _, _, _ = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
         d[b, 0], d[b, 1] = dx, dy
     for j in range(len(kind)):
         b = bp_of[j]
         c = bp_copy[b]
-        ix, iy, it = base_all[c, 0], base_all[c, 1], base_all[c, 2]
-        X = x[ix] if ix >= 0 else 0.0
-        Y = x[iy] if iy >= 0 else 0.0
-        TH = x[it] if it >= 0 else 0.0
-        XD = x[nv + ix] if ix >= 0 else 0.0
-        YD = x[nv + iy] if iy >= 0 else 0.0
-        THD = x[nv + it] if it >= 0 else 0.0
+        X, Y, TH, XD, YD, THD = _base_state(x, nv, base_all[c, 0], base_all[c, 1], base_all[c, 2])
         dx, dy, vx, vy, _, _ = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
         fx, fy, _, _, _, _, _, _, _, st = _element(j, dx, dy, vx, vy, z, kind, k, uy, F0, kr, rho, vref, cc, zoff)
         f[b, 0] -= fx

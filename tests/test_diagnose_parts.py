@@ -178,7 +178,7 @@ def test_truth_runs_resolve_a_flexible_buildings_small_channels():
     fine = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=2.5e-4, use_error_control=False,
                            publish_every_time_step=False)
     run = {k: simulate(model, Excitation.release(case.u0_m[0], case.direction), 4.0, output_dt_s=0.01,
-                       config=c).sensor_accelerations_m_s2 for k, c in (("truth", truth_config(model, 0.01)), ("fine", fine))}
+                       config=c).sensor_accelerations_m_s2 for k, c in (("truth", truth_config(model)), ("fine", fine))}
     real = [i for i, n in enumerate(model.sensor_names()) if "~" not in n]
     ref = run["fine"][:, real]
     sd = ref.std(axis=0)

@@ -5,7 +5,7 @@ more) effects the documentation does not mention, and the data the truth produce
 isolation parameters (around the documented values), the release amplitudes and the
 effect magnitudes; ``write_case(case, out_dir, source)`` writes the documented model YAML
 (next to a copy-free reference to the building's stiffness CSV) and the dataset, simulated
-by drakeiso (``source="drake"``, :func:`truth_config`: Newmark at a quarter of the fits' step, or error-controlled RK3)
+by drakeiso (``source="drake"``, error-controlled RK3, :func:`truth_config`, NOT the fitter's fixed step)
 or by the independent OpenSeesPy peer (``source="opensees"``, drakeiso.validation.peers), with white
 noise of ``noise`` × each channel's RMS and a constant offset per channel.
 
@@ -220,18 +220,8 @@ TRUTH_RESOLUTION = 0.5
 """ω·h of the fastest mode at the largest truth step (12 steps per period)."""
 
 
-TRUTH_NEWMARK_STEP_S = 2.5e-4
-"""Newmark step of the truth runs (s): a quarter of the fits' 1 ms, so the data carry a
-sixteenth of the fits' discretisation error (second order; at 0.1 ms the scheme agrees with
-scipy's RK45 at rtol 1e-8 to 6e-6 on the 25-bearing Solarino release, docs/benchmarks.md)."""
-
-
-def truth_config(model, output_dt_s: float = 0.005):
-    """Integrator of the truth runs.  Models the Newmark scheme steps (drakeiso.newmark):
-    Newmark at the largest step ≤ TRUTH_NEWMARK_STEP_S dividing ``output_dt_s``; error
-    control on slider stick–slip is the least accurate of drakeiso's integrators (1.9 % on
-    the per-bearing Solarino release at accuracy 1e-6, docs/benchmarks.md).  Other models
-    (FPS, TFP, Bouc–Wen): error-controlled RK3 at TRUTH_ACCURACY (the fits use a
+def truth_config(model) -> SimulatorConfig:
+    """Integrator of the truth runs: error-controlled RK3 at TRUTH_ACCURACY (the fits use a
     fixed step), with the step capped at TRUTH_RESOLUTION/ω_max (s): ω_max (rad/s) the
     model's fastest mode — the flexible superstructure's largest state eigenvalue (its
     overdamped top modes, drakeiso.modal.state_eigenvalues) and the FPS normal/stick/rocking
@@ -242,11 +232,6 @@ def truth_config(model, output_dt_s: float = 0.005):
     0.25 ms run: with 5 ms steps the base's y channels were off by 31 % of their
     normalising scale (15× the 2 % noise; no model could fit them), 24 % at 1/ω_max
     (3.9 ms), 3e-4 at 2 ms and 2e-4 at 1.5 ms, also faster (15 s against 16–25 s)."""
-    from drakeiso.diagram import MakeIsolatedBuildingDiagram
-    from drakeiso.newmark import NewmarkConfig, newmark_supported
-    if newmark_supported(MakeIsolatedBuildingDiagram(model)):
-        n = max(1, int(np.ceil(output_dt_s / TRUTH_NEWMARK_STEP_S - 1e-9)))
-        return NewmarkConfig(time_step_s=output_dt_s / n)
     w = registry.fastest_mode_rad_s(model)
     if not model.rigid and len(model.floors) > 1:
         w = max(w, float(np.max(np.abs(state_eigenvalues(model)))))
@@ -262,7 +247,7 @@ def simulate_truth(case: HiddenCase, source: str = "drake"):
     model = model_from_spec(spec, BUILDINGS[case.building])
     dt = 1.0 / case.rate_hz
     out = []
-    config = truth_config(model, dt)
+    config = truth_config(model)
     for u0 in case.u0_m:
         if source == "drake":
             r = simulate(model, Excitation.release(u0, case.direction), case.duration_s, output_dt_s=dt,
