@@ -76,6 +76,13 @@ interpolated linearly between the step's ends."""
 
 
 @numba.njit(cache=True)
+def _base_state(q, v, ix, iy, it):
+    """Base x, y, rz from q and their rates from v; absent DOFs (index −1) are 0."""
+    return (q[ix] if ix >= 0 else 0.0, q[iy] if iy >= 0 else 0.0, q[it] if it >= 0 else 0.0,
+            v[ix] if ix >= 0 else 0.0, v[iy] if iy >= 0 else 0.0, v[it] if it >= 0 else 0.0)
+
+
+@numba.njit(cache=True)
 def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy, it, e0, e1, bp_of, bp_r,
                kind, k, uy, F0, kr, rho, vref, cc, zoff, fa, fb, zold, ebank, dacc):
     """One step h of one copy (DOFs o:o+n of q, v, a; elements e0:e1), in place.  fa, fb (n)
@@ -102,12 +109,7 @@ def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy,
         for i in range(n):
             q[i] = qp[i] + bh2 * a[i]
             v[i] = vp[i] + gh * a[i]
-        X = q[ix] if ix >= 0 else 0.0
-        Y = q[iy] if iy >= 0 else 0.0
-        TH = q[it] if it >= 0 else 0.0
-        XD = v[ix] if ix >= 0 else 0.0
-        YD = v[iy] if iy >= 0 else 0.0
-        THD = v[it] if it >= 0 else 0.0
+        X, Y, TH, XD, YD, THD = _base_state(q, v, ix, iy, it)
         tx, ty, tt = 0.0, 0.0, 0.0
         Jb = np.zeros((3, 3))
         scale = 0.0
@@ -171,12 +173,7 @@ def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy,
         a = a - np.linalg.solve(J, r)
     # energy over the step: slip work, superstructure damping, external work (trapezoid)
     inp = 0.0
-    X0 = q0[ix] if ix >= 0 else 0.0
-    Y0 = q0[iy] if iy >= 0 else 0.0
-    T0 = q0[it] if it >= 0 else 0.0
-    XD0 = v0[ix] if ix >= 0 else 0.0
-    YD0 = v0[iy] if iy >= 0 else 0.0
-    TD0 = v0[it] if it >= 0 else 0.0
+    X0, Y0, T0, XD0, YD0, TD0 = _base_state(q0, v0, ix, iy, it)
     for j in range(e0, e1):
         b = bp_of[j]
         if zoff[j] >= 0:
@@ -270,13 +267,6 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
 
 
 @numba.njit(cache=True)
-def _base_state(x, nv, ix, iy, it):
-    """Base x, y, rz and their rates from [q; v] (nv each); absent DOFs (index −1) are 0."""
-    return (x[ix] if ix >= 0 else 0.0, x[iy] if iy >= 0 else 0.0, x[it] if it >= 0 else 0.0,
-            x[nv + ix] if ix >= 0 else 0.0, x[nv + iy] if iy >= 0 else 0.0, x[nv + it] if it >= 0 else 0.0)
-
-
-@numba.njit(cache=True)
 def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho, vref, cc, zoff, ebank):
     """Deformation d (nbp, 2, m), force on the base (nbp, 2, N) of every bearing point and the
     stored energy (J) at the state x (the committed plastic displacements); base_all (C, 3)
@@ -288,13 +278,13 @@ def point_forces(x, nv, base_all, bp_copy, bp_r, bp_of, kind, k, uy, F0, kr, rho
     z = x[3 * nv:]
     for b in range(n_bp):
         c = bp_copy[b]
-        X, Y, TH, XD, YD, THD = _base_state(x, nv, base_all[c, 0], base_all[c, 1], base_all[c, 2])
+        X, Y, TH, XD, YD, THD = _base_state(x, x[nv:], base_all[c, 0], base_all[c, 1], base_all[c, 2])
         dx, dy, _, _, _, _ = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
         d[b, 0], d[b, 1] = dx, dy
     for j in range(len(kind)):
         b = bp_of[j]
         c = bp_copy[b]
-        X, Y, TH, XD, YD, THD = _base_state(x, nv, base_all[c, 0], base_all[c, 1], base_all[c, 2])
+        X, Y, TH, XD, YD, THD = _base_state(x, x[nv:], base_all[c, 0], base_all[c, 1], base_all[c, 2])
         dx, dy, vx, vy, _, _ = _point(X, Y, TH, XD, YD, THD, bp_r[b, 0], bp_r[b, 1])
         fx, fy, _, _, _, _, _, _, _, st = _element(j, dx, dy, vx, vy, z, kind, k, uy, F0, kr, rho, vref, cc, zoff)
         f[b, 0] -= fx
