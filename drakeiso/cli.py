@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from drakeiso.errors import InputError
+from drakeiso.optimize import WorkerDied
 
 
 def _vector(text: str, n: int | None, what: str) -> tuple:
@@ -147,8 +148,8 @@ def _config_for(building, cfg, args):
         return default_config(building, dt)
     if isinstance(cfg, NewmarkConfig):
         if not newmark_supported(building):
-            raise InputError(args.model, "--integrator", "newmark cannot step this model (FPS, TFP or Bouc–Wen "
-                             "bearings, or vertical DOFs); use auto or runge_kutta3")
+            raise InputError(args.model, "--integrator", "newmark cannot step this model (TFP or Bouc–Wen "
+                             "bearings, or FPS with other laws); use auto or runge_kutta3")
         ratio = dt / cfg.time_step_s
         if abs(ratio - round(ratio)) > 1e-9:
             raise InputError(None, "--max-step", f"the Newmark step {cfg.time_step_s:g} s must divide the output "
@@ -498,6 +499,9 @@ def main(argv=None) -> int:
     except InputError as e:
         print(f"drakeiso: error: {e}", file=sys.stderr)
         return 2
+    except WorkerDied as e:
+        print(f"drakeiso: error: {e}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("drakeiso: interrupted", file=sys.stderr)
         return 130

@@ -21,8 +21,9 @@ acceleration) is unconditionally stable and adds no numerical damping.
 
 Scope: floors that move in the plan only (x, y, rz: the mass matrix is constant and the
 plant has no bias forces; checked at construction); bearing kinds with a return map
-(the banks with ``elements``: hysteretic BHM/THM/linear, friction CCFM/LCFM/μ(v), viscous).  FPS, TFP and Bouc–Wen
-bearings run with the error-controlled integrators.
+(the banks with ``elements``: hysteretic BHM/THM/linear, friction CCFM/LCFM/μ(v), viscous).  FPS
+buildings (LDM or SDM) are stepped on every DOF by drakeiso.fps_newmark (:func:`newmark_system` picks the
+system); TFP and Bouc–Wen bearings run with the error-controlled integrators.
 
 Inputs ``ground_acceleration`` (3, m/s²) and ``applied_force`` (nv; N, N·m) are read at
 the step start and held over the step (zero-order hold), unless the ground motion is given
@@ -275,12 +276,26 @@ class NewmarkBuilding(LeafSystem):
 
 
 def newmark_supported(building) -> bool:
-    """True when :class:`NewmarkBuilding` can step ``building`` (an IsolatedBuilding)."""
+    """True when the Newmark scheme can step ``building`` (an IsolatedBuilding): with
+    :class:`NewmarkBuilding` (plan DOFs, return-map banks) or with
+    drakeiso.fps_newmark.FPSNewmarkBuilding (FPS buildings, every DOF)."""
+    from drakeiso.fps_newmark import fps_newmark_supported
+    if fps_newmark_supported(building):
+        return True
     try:
         _check_scope(building)
     except NotImplementedError:
         return False
     return True
+
+
+def newmark_system(building, config: NewmarkConfig = NewmarkConfig(), ground_motion=None):
+    """The Newmark system for ``building``: drakeiso.fps_newmark.FPSNewmarkBuilding for FPS
+    buildings, else :class:`NewmarkBuilding` (NotImplementedError when neither steps it)."""
+    from drakeiso.fps_newmark import FPSNewmarkBuilding, fps_newmark_supported
+    if fps_newmark_supported(building):
+        return FPSNewmarkBuilding(building, config, ground_motion)
+    return NewmarkBuilding(building, config, ground_motion)
 
 
 def _check_scope(building):

@@ -235,12 +235,26 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
                     D[cond[c, i], cond[c, jj]] = ad * Kc[i, jj]
         ix, iy, it = base[c, 0], base[c, 1], base[c, 2]
         e0, e1 = el_start[c], el_start[c + 1]
-        saved = x.copy()
+        # this copy's q, v, a and plastic displacements at the step start (restored before
+        # a retry with substeps; the other copies' entries are not touched)
+        saved_qva = np.empty(3 * n)
+        for i in range(n):
+            saved_qva[i], saved_qva[n + i], saved_qva[2 * n + i] = x[o + i], x[nv + o + i], x[2 * nv + o + i]
+        saved_z = np.empty(2 * (e1 - e0))
+        for j in range(e0, e1):
+            if zoff[j] >= 0:
+                saved_z[2 * (j - e0)] = x[3 * nv + zoff[j]]
+                saved_z[2 * (j - e0) + 1] = x[3 * nv + zoff[j] + 1]
         n_sub = 1
         for level in range(MAX_HALVINGS + 1):
             n_sub = 2 ** level
             if level > 0:
-                x[:] = saved
+                for i in range(n):
+                    x[o + i], x[nv + o + i], x[2 * nv + o + i] = saved_qva[i], saved_qva[n + i], saved_qva[2 * n + i]
+                for j in range(e0, e1):
+                    if zoff[j] >= 0:
+                        x[3 * nv + zoff[j]] = saved_z[2 * (j - e0)]
+                        x[3 * nv + zoff[j] + 1] = saved_z[2 * (j - e0) + 1]
             d_c, i_c, good = np.zeros(nb_), 0.0, True
             for s_ in range(n_sub):
                 for i in range(n):

@@ -22,6 +22,7 @@ import multiprocessing as mp
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 import numpy as np
 
@@ -282,6 +283,17 @@ def _init_worker(initializer, initargs, parent_pid):
     initializer(*initargs)
 
 
+class WorkerDied(RuntimeError):
+    """A worker process of a :class:`WorkerPool` died (killed by the system, e.g. out of
+    memory, or by a signal) while it simulated a batch.  One line; the command line prints it
+    and exits 1.  Everything checkpointed before stays: the same command resumes."""
+
+    def __init__(self, workers: int):
+        super().__init__(f"a worker process (of {workers}) died while simulating a batch (killed: out of "
+                         "memory or a signal); what was computed is checkpointed: run the same command "
+                         "again to resume")
+
+
 class WorkerPool:
     """``with WorkerPool(workers, initializer, initargs) as pool:`` ``workers`` spawned
     processes, each running ``initializer(*initargs)`` once (both picklable; module-level
@@ -312,10 +324,14 @@ class WorkerPool:
 
     def map_split(self, fn, items: list, *args) -> list:
         """[results of ``items``] from ``fn(*args, chunk)`` (a list per chunk) on the
-        workers, the items dealt round-robin (worker w gets items w, w + W, …)."""
+        workers, the items dealt round-robin (worker w gets items w, w + W, …); a worker
+        that dies raises :class:`WorkerDied`."""
         chunks = [items[i::self.workers] for i in range(self.workers)]
-        futures = [self.pool.submit(fn, *args, c) for c in chunks if c]
         out = [None] * len(items)
-        for w, f in enumerate(futures):
-            out[w::self.workers] = f.result()
+        try:
+            futures = [self.pool.submit(fn, *args, c) for c in chunks if c]
+            for w, f in enumerate(futures):
+                out[w::self.workers] = f.result()
+        except BrokenProcessPool:
+            raise WorkerDied(self.workers) from None
         return out

@@ -16,6 +16,7 @@ the outputs are kinematic accelerations, as a baseline-corrected record would be
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
@@ -23,12 +24,6 @@ from drakeiso.io.model_file import BuildingModel
 from drakeiso.superstructure import PlantLayout
 
 _DOFS = ("x", "y", "z", "rz", "ry", "rx")
-
-
-def _cross(a, b):
-    """Element-wise a × b over the last axis (length 3)."""
-    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1], a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
-                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], -1)
 
 
 class Accelerometers:
@@ -51,42 +46,60 @@ class Accelerometers:
         self.p = np.array(pts, float).reshape(-1, 3)
         self.d = np.array(dirs, float).reshape(-1, 3)
 
-    @staticmethod
-    def _take(a, idx):
-        return np.where(idx >= 0, np.take(a, np.maximum(idx, 0), axis=1), 0.0)
-
-    CHUNK = 256
-    """Samples per block of :meth:`__call__` (its rotation matrices are (T, n, 3, 3): blocks
-    keep the memory of long batched records bounded)."""
-
     def __call__(self, q, v, vdot, ag):
-        q, v, vdot, ag = (np.atleast_2d(np.asarray(a, float)) for a in (q, v, vdot, ag))
-        if len(q) > self.CHUNK:
-            return np.concatenate([self._block(q[i:i + self.CHUNK], v[i:i + self.CHUNK], vdot[i:i + self.CHUNK],
-                                               ag[i:i + self.CHUNK]) for i in range(0, len(q), self.CHUNK)])
-        return self._block(q, v, vdot, ag)
+        q, v, vdot, ag = (np.ascontiguousarray(np.atleast_2d(np.asarray(a, float))) for a in (q, v, vdot, ag))
+        return _sensor_block(q, v, vdot, ag, self.qi, self.vi, self.p, self.d)
 
-    def _block(self, q, v, vdot, ag):
-        Q = [self._take(q, self.qi[:, k]) for k in range(6)]        # (T, n) each
-        V = [self._take(v, self.vi[:, k]) for k in range(6)]
-        A = [self._take(vdot, self.vi[:, k]) for k in range(6)]
-        ca, sa, cb, sb, cc, sc = np.cos(Q[3]), np.sin(Q[3]), np.cos(Q[4]), np.sin(Q[4]), np.cos(Q[5]), np.sin(Q[5])
-        o, z = np.ones_like(ca), np.zeros_like(ca)
-        Rz = np.stack([np.stack([ca, -sa, z], -1), np.stack([sa, ca, z], -1), np.stack([z, z, o], -1)], -2)
-        Ry = np.stack([np.stack([cb, z, sb], -1), np.stack([z, o, z], -1), np.stack([-sb, z, cb], -1)], -2)
-        Rx = np.stack([np.stack([o, z, z], -1), np.stack([z, cc, -sc], -1), np.stack([z, sc, cc], -1)], -2)
-        RzRy = Rz @ Ry
-        R = RzRy @ Rx                                               # (T, n, 3, 3)
-        ez = np.stack([z, z, o], -1)
-        ay, ax = Rz[..., :, 1], RzRy[..., :, 0]
-        wz, wy, wx = V[3][..., None], V[4][..., None], V[5][..., None]
-        w = wz * ez + wy * ay + wx * ax
-        alpha = (A[3][..., None] * ez + A[4][..., None] * ay + A[5][..., None] * ax
-                 + wy * _cross(wz * ez, ay) + wx * _cross(wz * ez + wy * ay, ax))
-        r = np.einsum("tnij,nj->tni", R, self.p)
-        a = np.stack([A[0], A[1], A[2]], -1) + _cross(alpha, r) + _cross(w, _cross(w, r)) + ag[:, None, :]
-        d = np.einsum("tnij,nj->tni", R, self.d)
-        return np.einsum("tni,tni->tn", a, d)
+
+@numba.njit(cache=True)
+def _sensor_block(q, v, vdot, ag, qi, vi, p, d):
+    """(T, n) accelerations of the module docstring's formula, one sample and sensor at a
+    time (q (T, nq), v and vdot (T, nv), ag (T, 3); qi, vi (n, 6) indices of x, y, z, rz, ry,
+    rx, −1 where the body has no such DOF; p, d (n, 3) point, m, and direction)."""
+    T, n = q.shape[0], qi.shape[0]
+    out = np.empty((T, n))
+    Q = np.zeros(6)
+    V = np.zeros(6)
+    A = np.zeros(6)
+    for t in range(T):
+        for i in range(n):
+            for k in range(6):
+                Q[k] = q[t, qi[i, k]] if qi[i, k] >= 0 else 0.0
+                V[k] = v[t, vi[i, k]] if vi[i, k] >= 0 else 0.0
+                A[k] = vdot[t, vi[i, k]] if vi[i, k] >= 0 else 0.0
+            ca, sa, cb, sb, cc, sc = np.cos(Q[3]), np.sin(Q[3]), np.cos(Q[4]), np.sin(Q[4]), np.cos(Q[5]), np.sin(Q[5])
+            # R = Rz·Ry·Rx; joint axes e_z, a_y = Rz·e_y, a_x = Rz·Ry·e_x
+            ayx, ayy, ayz = -sa, ca, 0.0
+            axx, axy, axz = ca * cb, sa * cb, -sb
+            R00, R01, R02 = ca * cb, ca * sb * sc - sa * cc, ca * sb * cc + sa * sc
+            R10, R11, R12 = sa * cb, sa * sb * sc + ca * cc, sa * sb * cc - ca * sc
+            R20, R21, R22 = -sb, cb * sc, cb * cc
+            wz, wy, wx = V[3], V[4], V[5]
+            w0 = wy * ayx + wx * axx
+            w1 = wy * ayy + wx * axy
+            w2 = wz + wy * ayz + wx * axz
+            # θ̇y·(θ̇z·e_z × a_y) + θ̇x·((θ̇z·e_z + θ̇y·a_y) × a_x)
+            c1x, c1y, c1z = -wz * ayy, wz * ayx, 0.0
+            bx, by, bz = wy * ayx, wy * ayy, wz + wy * ayz
+            c2x, c2y, c2z = by * axz - bz * axy, bz * axx - bx * axz, bx * axy - by * axx
+            al0 = A[4] * ayx + A[5] * axx + wy * c1x + wx * c2x
+            al1 = A[4] * ayy + A[5] * axy + wy * c1y + wx * c2y
+            al2 = A[3] + A[4] * ayz + A[5] * axz + wy * c1z + wx * c2z
+            px, py, pz = p[i, 0], p[i, 1], p[i, 2]
+            r0 = R00 * px + R01 * py + R02 * pz
+            r1 = R10 * px + R11 * py + R12 * pz
+            r2 = R20 * px + R21 * py + R22 * pz
+            # ω × r, then ω × (ω × r)
+            u0, u1, u2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
+            a0 = A[0] + (al1 * r2 - al2 * r1) + (w1 * u2 - w2 * u1) + ag[t, 0]
+            a1 = A[1] + (al2 * r0 - al0 * r2) + (w2 * u0 - w0 * u2) + ag[t, 1]
+            a2 = A[2] + (al0 * r1 - al1 * r0) + (w0 * u1 - w1 * u0) + ag[t, 2]
+            dx, dy, dz = d[i, 0], d[i, 1], d[i, 2]
+            e0 = R00 * dx + R01 * dy + R02 * dz
+            e1 = R10 * dx + R11 * dy + R12 * dz
+            e2 = R20 * dx + R21 * dy + R22 * dz
+            out[t, i] = a0 * e0 + a1 * e1 + a2 * e2
+    return out
 
 
 class SensorSystem(LeafSystem):

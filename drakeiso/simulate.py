@@ -4,11 +4,12 @@ Two ways to integrate, chosen by the config:
   * :class:`drakeiso.newmark.NewmarkConfig`: the fixed-step implicit scheme (Newmark's
     average acceleration with return mapping of the bearing laws), a discrete Drake system
     sampled at the output times as it runs.  The default for every model it can step
-    (floors moving in the plan, bearings with a fixed-step form): :func:`default_config`.
+    (floors moving in the plan, bearings with a fixed-step form; FPS buildings on every DOF,
+    drakeiso.fps_newmark): :func:`default_config`.
   * ``SimulatorConfig``: Drake's integrators on the continuous diagram (default RK3 at
     accuracy 1e-6, :data:`CONTINUOUS_CONFIG`) with *dense output*: the outputs are
-    evaluated afterwards at the output times from the dense state trajectory.  FPS, TFP and
-    Bouc–Wen models, and any model whose floors have vertical DOFs, run this way.
+    evaluated afterwards at the output times from the dense state trajectory.  TFP and
+    Bouc–Wen models, and FPS mixed with other bearing laws, run this way.
 The physics is the diagram's own (drakeiso.diagram; a plain ``Simulator`` gives the same
 results, docs/composition.md).
 
@@ -31,7 +32,7 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drakeiso.diagram import IsolatedBuilding, MakeIsolatedBuildingDiagram, SetInitialState
 from drakeiso.io.model_file import BuildingModel
-from drakeiso.newmark import NewmarkBuilding, NewmarkConfig
+from drakeiso.newmark import NewmarkConfig, newmark_system
 
 DEFAULT_CONFIG = SimulatorConfig(integration_scheme="runge_kutta3", accuracy=1e-6,
                                  max_step_size=0.01, use_error_control=True,
@@ -46,13 +47,16 @@ RK45 at rtol 1e-8 (docs/benchmarks.md)."""
 
 
 def default_config(building, output_dt_s: float = 0.005):
-    """NewmarkConfig with the largest step ≤ NEWMARK_STEP_S that divides ``output_dt_s``
+    """NewmarkConfig with the largest step ≤ NEWMARK_STEP_S (FPS: FPS_NEWMARK_STEP_S of
+    drakeiso.fps_newmark) that divides ``output_dt_s``
     when the scheme can step ``building`` (drakeiso.newmark.newmark_supported), else
     :data:`CONTINUOUS_CONFIG`."""
+    from drakeiso.fps_newmark import FPS_NEWMARK_STEP_S, fps_newmark_supported
     from drakeiso.newmark import newmark_supported
     if not newmark_supported(building):
         return CONTINUOUS_CONFIG
-    n = max(1, int(np.ceil(output_dt_s / NEWMARK_STEP_S - 1e-9)))
+    step = FPS_NEWMARK_STEP_S if fps_newmark_supported(building) else NEWMARK_STEP_S
+    n = max(1, int(np.ceil(output_dt_s / step - 1e-9)))
     return NewmarkConfig(time_step_s=output_dt_s / n)
 
 
@@ -205,7 +209,7 @@ class Runner:
         gm = ((ex.ground_time_s, ex.ground_acceleration_m_s2) if ex.kind == "ground_motion"
               else (np.array([0.0, 1.0]), np.zeros((2, 3))))
         builder = DiagramBuilder()
-        self.newmark = builder.AddSystem(NewmarkBuilding(self.building, config, gm))
+        self.newmark = builder.AddSystem(newmark_system(self.building, config, gm))
         self.newmark.set_name("newmark_building")
         src = ground_source(builder, ex)
         builder.Connect(src.get_output_port(), self.newmark.GetInputPort("ground_acceleration"))
@@ -303,6 +307,8 @@ class Runner:
         """Energy terms of a Newmark run (J): kinetic ½vᵀMv, the superstructure's ½qᵀKq, the
         bearings' stored energy, and the dissipated and input work the steps booked."""
         nm = self.newmark
+        if hasattr(nm, "energy_terms"):  # FPS (drakeiso.fps_newmark)
+            return nm.energy_terms(self._nm_ctx, X, bearing_stored)
         nv, C = nm.nv, nm.C
         Kb, _ = nm.linear_blocks(np.asarray(self._nm_ctx.get_numeric_parameter(nm._lam).get_value()).reshape(C, 2))
         Q, V = X[:, :nv].reshape(len(X), C, -1), X[:, nv:2 * nv].reshape(len(X), C, -1)

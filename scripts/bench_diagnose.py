@@ -50,7 +50,7 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         model, data = write_case(case, Path(tmp), a.source)
         t0, c0 = time.time(), time.process_time()
-        diag = Diagnoser(DiagnoseOptions(workers=a.workers), log=lambda m: print(f"[{time.time() - t0:7.1f} s] {m}", flush=True)
+        diag = Diagnoser(DiagnoseOptions(workers=a.workers, baseline="stripped"), log=lambda m: print(f"[{time.time() - t0:7.1f} s] {m}", flush=True)
                          ).fit(model, data)
         wall, cpu = time.time() - t0, time.process_time() - c0
     acc = [f for f in diag.findings if f.accepted]

@@ -12,12 +12,14 @@ output 200 Hz):
      6 condensed DOFs, four upward SDM FPS, R = 1.5 m, μ = 0.05) under the first
      --duration-c s (default 10) of the Newhall record (RSN1044_NORTHR_NWH360, x), read from
      ../shared/ground_motions (skipped with a message when absent; never copied here).
-     Codes: drakeiso default config (error-controlled RK3 on the continuous diagram: the
-     Newmark scheme does not step FPS) = the reference, and fixed-step RK3 h = 2 ms (run only
-     if ω_max·h ≤ 1.5); scipy solve_ivp RK45 of the same SDM equations; OpenSeesPy with four
-     singleFPBearing elements (a small-deformation model, hence the SDM).  Compared responses
-     (200 Hz): roof and slab x displacement, the four isolators' x displacement, base shear
-     V_x low-passed at 20 Hz (all must be ≤ 1 %).
+     Codes: drakeiso default config (the FPS Newmark scheme, drakeiso.fps_newmark, h = 0.5 ms)
+     against the REFERENCE (the same scheme at h = 0.1 ms); the continuous diagram under
+     error-controlled RK3 (accuracy 1e-6) and fixed-step RK3 h = 2 ms (run only if
+     ω_max·h ≤ 1.5) over the first --window-c s (default 2); scipy solve_ivp RK45 of the same
+     SDM equations; OpenSeesPy with four singleFPBearing elements (a small-deformation model,
+     hence the SDM).  Compared responses (200 Hz): roof and slab x displacement, the four
+     isolators' x displacement, base shear V_x low-passed at 20 Hz (all must be ≤ 1 %, the
+     default also against scipy).
 plus, with --batch, the batch check: --copies (default 32) copies of case b's model in one
 Newmark diagram against serial OpenSeesPy runs of it, with the peak resident memory.
 
@@ -39,7 +41,7 @@ second.  The script exits 1 if drakeiso's default disagrees with the reference.
 
 Usage:
   python scripts/bench_simulate.py [--duration 30] [--duration-b 30] [--window-b 1]
-                                   [--duration-c 10] [--quick] [--cases a,b,c]
+                                   [--duration-c 10] [--window-c 2] [--quick] [--cases a,b,c]
                                    [--batch --copies 32] [--merge] [--out out/bench_simulate.json]
 (--merge keeps the other cases of an existing --out JSON, e.g. to rerun only case c.)
 """
@@ -202,10 +204,10 @@ RECORD = REPO.parent / "shared" / "ground_motions" / "RSN1044_NORTHR_NWH360.AT2"
 EXAMPLE2_SDM = EXAMPLE2 / "almazan_example2_sdm.yaml"
 DURATION_C = 10.0
 """s of the record in case c: the first 10 s hold the strong-motion phase of Newhall 360
-(PGA 5.79 m/s² at 4.32 s, the isolators' peak displacement ~0.3 m at ~5 s) and drakeiso's
-error-controlled reference costs ~15–20 s of wall time per simulated second here (stick–slip
-events of four bearings, normal and stick modes at ~500 rad/s), so 10 s keeps one benchmark
-run within minutes on the shared 2-core machine."""
+(PGA 5.79 m/s² at 4.32 s, the isolators' peak displacement ~0.3 m at ~5 s).  The continuous
+diagram under error control costs ~15–20 s of wall time per simulated second here (stick–slip
+events of four bearings, normal and stick modes at ~500 rad/s): it runs the first --window-c s
+only."""
 OMEGA_H_MAX = 1.5
 """Fixed-step RK3 is run only when ω_max·h ≤ 1.5 (ω_max = the FPS normal/stick/rocking mode)."""
 
@@ -243,9 +245,12 @@ they carry the µm stick vibration at ~80 Hz, damped in drakeiso by its stick da
 undamped in the peers' elastic–plastic elements)."""
 
 
-def fps_case(T, log):
-    """Case c: drakeiso (default config = reference; fixed-step RK3 if stable), scipy peer,
-    OpenSeesPy peer (singleFPBearing: SDM) on the SDM Example 2 frame."""
+def fps_case(T, log, window_s=2.0):
+    """Case c: drakeiso's default (the FPS Newmark scheme, drakeiso.fps_newmark) and the
+    converged reference (the same scheme at h = 0.1 ms) over T s; the continuous diagram
+    (error-controlled RK3; fixed-step RK3 if stable) over the first ``window_s`` s; scipy
+    peer and OpenSeesPy peer (singleFPBearing: SDM) over T s.  Every code against the
+    reference (over its own span); the default also against scipy."""
     from drakeiso.io.at2 import read_at2
     from drakeiso.validation.peers import drakeiso_fps_responses, opensees_fps_ground_motion, scipy_fps_ground_motion
     if not RECORD.is_file():
@@ -256,35 +261,41 @@ def fps_case(T, log):
     ax = np.interp(t, rec.time_s, rec.acceleration_m_s2, left=0.0, right=0.0)
     ex = Excitation.ground_motion(t, ax)
     codes, skipped = {}, {}
+    Tw = min(window_s, T)
 
-    def drake(cfg, name):
-        log(f"[c] drakeiso {name} ...")
+    def drake(cfg, name, span):
+        log(f"[c] drakeiso {name} over {span:g} s ...")
         t0 = time.perf_counter()
         runner = Runner(model, ex, cfg)
+        if runner.newmark is not None:  # the kernel compiled (or loaded) before timing
+            runner.run(2 * DT_OUT, DT_OUT, energy=False)
         build = time.perf_counter() - t0
         t0 = time.perf_counter()
-        res = runner.run(T, DT_OUT, energy=False)
+        res = runner.run(span, DT_OUT, energy=False)
         wall = time.perf_counter() - t0
         r = drakeiso_fps_responses(runner, res, wall)
         log(f"   {wall:.2f} s, {res.steps} steps")
-        return {"resp": fps_responses(r), "wall": wall, "config": cfg_dict(cfg), "steps": res.steps,
+        cfg = runner.config
+        return {"resp": fps_responses(r), "wall": wall, "span": span, "config": cfg_dict(cfg), "steps": res.steps,
                 "nderiv": res.derivative_evaluations, "build": build}
 
-    codes["drakeiso"] = drake(DEFAULT_CONFIG, "default config")
+    ref = drake(REFERENCE, "reference (Newmark h = 0.1 ms)", T)
+    codes["drakeiso"] = drake(None, "default config", T)
+    codes["drakeiso_rk3"] = drake(DEFAULT_CONFIG, "continuous diagram, RK3 accuracy 1e-6", Tw)
     w = _fastest_fps_mode(model)
     if w * FIXED.max_step_size <= OMEGA_H_MAX:
-        codes["drakeiso_fixed"] = drake(FIXED, f"fixed-step RK3 h = {FIXED.max_step_size} s")
+        codes["drakeiso_fixed"] = drake(FIXED, f"fixed-step RK3 h = {FIXED.max_step_size} s", Tw)
     else:
         skipped["drakeiso_fixed"] = f"ω_max·h = {w * FIXED.max_step_size:.2f} > {OMEGA_H_MAX}"
     log("[c] scipy solve_ivp RK45 ...")
     s = scipy_fps_ground_motion(model, t, ax, T, DT_OUT)
-    codes["scipy"] = {"resp": fps_responses(s), "wall": s.wall_time_s, "config": s.info}
+    codes["scipy"] = {"resp": fps_responses(s), "wall": s.wall_time_s, "span": T, "config": s.info}
     log(f"   {s.wall_time_s:.2f} s")
     if opensees_available():
         log("[c] OpenSeesPy singleFPBearing ...")
         try:
             o = opensees_fps_ground_motion(model, t, ax, T, DT_OUT)
-            codes["opensees"] = {"resp": fps_responses(o), "wall": o.wall_time_s, "config": o.info}
+            codes["opensees"] = {"resp": fps_responses(o), "wall": o.wall_time_s, "span": T, "config": o.info}
             log(f"   {o.wall_time_s:.2f} s")
         except (NotImplementedError, RuntimeError) as e:
             log(f"   SKIPPED: {e}")
@@ -292,31 +303,48 @@ def fps_case(T, log):
     else:
         log("[c] OpenSeesPy not importable: skipped")
         skipped["opensees"] = "openseespy not importable"
-    ref = codes["drakeiso"]["resp"]
+    R = ref["resp"]
+
+    def errors(resp, other, span):
+        """NRMSE over the first ``span`` s (the low-passed base shear filtered over that span
+        in both, so a shorter run has no filter edge of its own)."""
+        m = int(round(span / DT_OUT)) + 1
+        out = {name: nrmse(np.asarray(resp[name])[:m], np.asarray(other[name])[:m]) for name in R}
+        a, b = np.asarray(resp["base_shear_x"])[:m], np.asarray(other["base_shear_x"])[:m]
+        if np.all(np.isfinite(a)) and np.all(np.isfinite(b)):
+            out["base_shear_x_lowpass"] = nrmse(lowpass(a, LOWPASS_HZ["c"]), lowpass(b, LOWPASS_HZ["c"]))
+        return out
+
     out = {"model": model.name, "source": str(EXAMPLE2_SDM.relative_to(REPO)), "rigid": model.rigid,
            "bearings": len(model.bearings), "condensed_dofs": int(len(model.K)), "record": RECORD.name,
-           "excitation": "ground motion, x component", "duration_s": T, "dt_out_s": DT_OUT,
+           "excitation": "ground motion, x component", "duration_s": T, "window_s": Tw, "dt_out_s": DT_OUT,
            "fastest_fps_mode_rad_s": w, "lowpass_hz": LOWPASS_HZ["c"], "checked_responses": list(CHECKED_C),
-           "peak_roof_disp_m": float(np.max(np.abs(ref["roof_disp_x"]))),
-           "peak_isolator_disp_m": float(np.max(np.abs(ref["isolator_disp_x"]))),
-           "peak_base_shear_over_W": float(np.max(np.abs(ref["base_shear_x"])) / (model.total_mass_kg * model.gravity_m_s2)),
-           "codes": {}}
-    ok_all = True
+           "peak_roof_disp_m": float(np.max(np.abs(R["roof_disp_x"]))),
+           "peak_isolator_disp_m": float(np.max(np.abs(R["isolator_disp_x"]))),
+           "peak_base_shear_over_W": float(np.max(np.abs(R["base_shear_x"]))
+                                           / (model.total_mass_kg * model.gravity_m_s2)),
+           "reference": {"config": ref["config"], "wall_s": ref["wall"], "steps": ref["steps"]}, "codes": {}}
     for k, c in codes.items():
-        e = {name: (nrmse(c["resp"][name], ref[name]) if k != "drakeiso" else 0.0) for name in ref}
+        e = errors(c["resp"], R, c["span"])
         ok = max(e[n] for n in CHECKED_C) <= TOL
-        ok_all &= ok
-        out["codes"][k] = {"wall_s": c["wall"], "config": c["config"],
-                           **{f"nrmse_{n}_vs_drakeiso": v for n, v in e.items()}, "agrees": bool(ok),
+        out["codes"][k] = {"wall_s": c["wall"], "simulated_s": c["span"], "wall_per_simulated_s": c["wall"] / c["span"],
+                           "config": c["config"], **{f"nrmse_{n}_vs_reference": v for n, v in e.items()},
+                           "agrees": bool(ok),
                            **({"steps": c["steps"], "derivative_evaluations": c["nderiv"], "build_s": c["build"]}
                               if "steps" in c else {})}
+    if "scipy" in codes:
+        out["drakeiso_vs_scipy"] = {f"nrmse_{n}": v for n, v in
+                                    errors(codes["drakeiso"]["resp"], codes["scipy"]["resp"], T).items()}
+        out["reference_vs_scipy"] = {f"nrmse_{n}": v for n, v in errors(R, codes["scipy"]["resp"], T).items()}
     if "scipy" in codes and "opensees" in codes:
-        out["opensees_vs_scipy"] = {f"nrmse_{n}": nrmse(codes["opensees"]["resp"][n], codes["scipy"]["resp"][n])
-                                    for n in ref}
-    out["agree"] = bool(ok_all)
+        out["opensees_vs_scipy"] = {f"nrmse_{n}": v for n, v in
+                                    errors(codes["opensees"]["resp"], codes["scipy"]["resp"], T).items()}
+    out["agree"] = bool(out["codes"]["drakeiso"]["agrees"] and (
+        "drakeiso_vs_scipy" not in out or max(out["drakeiso_vs_scipy"][f"nrmse_{n}"] for n in CHECKED_C) <= TOL))
     out["skipped_codes"] = skipped
-    for k, c in out["codes"].items():
-        c["time_ratio_to_drakeiso"] = c["wall_s"] / out["codes"]["drakeiso"]["wall_s"]
+    d = out["codes"]["drakeiso"]["wall_per_simulated_s"]
+    for c in out["codes"].values():
+        c["time_ratio_to_drakeiso"] = c["wall_per_simulated_s"] / d
     return out
 
 
@@ -399,6 +427,8 @@ def markdown(results):
                                                        else f"fixed h = {cfg['max_step_size']} s"))
         if k == "scipy":
             return f"solve_ivp {cfg['method']}, rtol {cfg['rtol']:g}, atol {cfg['atol']:g}"
+        if "element" in cfg:
+            return f"{cfg['element']}, Newmark, dt = {cfg['dt_s']} s"
         return f"{'plan model' if k == 'opensees' else '3-D model'}, Newmark, dt = {cfg['dt_s']} s"
 
     for case, r in results["cases"].items():
@@ -414,24 +444,29 @@ def markdown(results):
                          f"{'yes' if c['agrees'] else 'NO'} |")
     r = results["cases"].get("c")
     if r and not r.get("skipped"):
-        lines += ["", "| case | code | configuration | wall time (s) | time / drakeiso | NRMSE roof disp. | "
+        lines += ["", "| case | code | configuration | simulated (s) | wall time (s) | time / drakeiso | NRMSE roof disp. | "
                   "NRMSE slab disp. | NRMSE isolator disp. | NRMSE base shear (low-pass) | NRMSE base shear (raw) | "
-                  "agrees (≤ 1 %) |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+                  "agrees (≤ 1 %) |", "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
         for k, c in r["codes"].items():
             wall = f"{c['wall_s']:.2f}" if c["agrees"] else f"({c['wall_s']:.2f})"
             ratio = f"{c['time_ratio_to_drakeiso']:.2f}" if c["agrees"] else f"({c['time_ratio_to_drakeiso']:.2f})"
-            e = lambda n: f"{c[f'nrmse_{n}_vs_drakeiso']:.2e}"  # noqa: E731
-            lines.append(f"| c | {k} | {describe(k, c['config'])} | {wall} | {ratio} | {e('roof_disp_x')} | "
-                         f"{e('slab_disp_x')} | {e('isolator_disp_x')} | {e('base_shear_x_lowpass')} | "
-                         f"{e('base_shear_x')} | {'yes' if c['agrees'] else 'NO'} |")
-        ovs = r.get("opensees_vs_scipy")
+            e = lambda n: f"{c[f'nrmse_{n}_vs_reference']:.2e}"  # noqa: E731
+            lines.append(f"| c | {k} | {describe(k, c['config'])} | {c['simulated_s']:g} | {wall} | {ratio} | "
+                         f"{e('roof_disp_x')} | {e('slab_disp_x')} | {e('isolator_disp_x')} | "
+                         f"{e('base_shear_x_lowpass')} | {e('base_shear_x')} | {'yes' if c['agrees'] else 'NO'} |")
+        ovs, dvs = r.get("opensees_vs_scipy"), r.get("drakeiso_vs_scipy")
         lines.append(f"\nCase c: {r['source']} (SDM, {r['condensed_dofs']} condensed DOFs, {r['bearings']} FPS), "
-                     f"{r['record']} x, first {r['duration_s']:g} s; peak roof displacement {r['peak_roof_disp_m']:.3f} m, "
+                     f"{r['record']} x, first {r['duration_s']:g} s; reference "
+                     f"{describe('reference', r['reference']['config'])} ({r['reference']['wall_s']:.1f} s); "
+                     f"peak roof displacement {r['peak_roof_disp_m']:.3f} m, "
                      f"peak |V|/W {r['peak_base_shear_over_W']:.3f}; ω_max = {r['fastest_fps_mode_rad_s']:.0f} rad/s; "
                      f"base shear low-pass {r['lowpass_hz']:g} Hz"
+                     + (f"; drakeiso vs scipy NRMSE roof {dvs['nrmse_roof_disp_x']:.2e}, isolator "
+                        f"{dvs['nrmse_isolator_disp_x']:.2e}, base shear (low-pass) "
+                        f"{dvs['nrmse_base_shear_x_lowpass']:.2e}" if dvs else "")
                      + (f"; OpenSeesPy vs scipy NRMSE roof {ovs['nrmse_roof_disp_x']:.2e}, isolator "
                         f"{ovs['nrmse_isolator_disp_x']:.2e}" if ovs else "")
-                     + ". Times in parentheses: the code disagrees (> 1 %), its time is not a like-for-like ratio.")
+                     + ". Time / drakeiso is per simulated second; in parentheses: the code disagrees (> 1 %).")
     for case, r in results["cases"].items():
         if not r.get("skipped") and case != "c":
             lines.append(f"\nCase {case}: {r['source']} ({'rigid' if r['rigid'] else str(r['condensed_dofs']) + ' condensed DOFs'}, "
@@ -465,6 +500,8 @@ def main(argv=None):
                     "case c (default %(default)s)")
     ap.add_argument("--window-b", type=float, default=1.0, help="s of case b run by the slow codes "
                     "(continuous RK3, scipy; default %(default)s)")
+    ap.add_argument("--window-c", type=float, default=2.0, help="s of case c run by the continuous diagram "
+                    "(RK3; default %(default)s)")
     ap.add_argument("--quick", action="store_true", help="short runs (smoke test)")
     ap.add_argument("--cases", default="a,b,c")
     ap.add_argument("--copies", type=int, default=32, help="batch size N of the throughput check")
@@ -496,7 +533,7 @@ def main(argv=None):
         results["cases"]["b"] = release_case("b: 10 DOF + 25 bearings", "b", load_model(SOLARINO_BEARINGS), Tb_case, log,
                                              LOWPASS_HZ["b"])
     if "c" in cases:
-        results["cases"]["c"] = fps_case(3.0 if a.quick else a.duration_c, log)
+        results["cases"]["c"] = fps_case(3.0 if a.quick else a.duration_c, log, 1.0 if a.quick else a.window_c)
         if results["cases"]["c"].get("skipped"):
             log(f"[c] SKIPPED: {results['cases']['c']['skipped']}")
     if a.batch:

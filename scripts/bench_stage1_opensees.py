@@ -43,14 +43,14 @@ TRUTH = {"u_y": 0.014, "u_B": 0.080, "f0": 0.540, "f1": 0.416, "f2": 0.323, "u_d
 """Table 1 of Oliveto et al. (2017), THM + CCFM (m, Hz): the model file's values."""
 U0_M = {"release1": 0.104, "release2": 0.113, "release3": 0.110, "release4": 0.086, "release5": 0.089}
 """Release amplitudes of tests 3, 5, 6, 7, 8, m."""
-BENCH_OPTIONS = ("rest_before_s=2.0", "restarts=0", "final_accuracy=0")
-"""Options set on top of the spec file (then ``--option``): 2 s of rest before the
-low-pass (the records' anti-alias filter smooths the release step: IdentifyOptions.
-rest_before_s); one CMA-ES run (an IPOP restart from its optimum spent ~1000 evaluations
+BENCH_OPTIONS = ("rest_before_s=2.0", "restarts=0", "final_accuracy=0", "newmark_search_step_s=0.005")
+"""Options set on top of the spec file (then ``--option``): 2 s before the low-pass, the
+records' own hold there (the anti-alias filter smooths the release step; the simulated
+release sample is read as the step's midpoint: IdentifyOptions.rest_before_s,
+release_sample); one CMA-ES run (an IPOP restart from its optimum spent ~1000 evaluations
 for nothing on clean data); no error-controlled RK3 refinement (the Newmark scheme of the
-refinement at 1 ms is the reference; the RK3 one took ~40 s per iteration).  Measured from
-start 0, clean, all sensors, with only rest_before_s set: every parameter within 0.4 %,
-579 s, of which the restart ~100 s and the RK3 stage ~150 s."""
+refinement at 1 ms is the reference; the RK3 one took ~40 s per iteration); the search at a
+5 ms Newmark step (IdentifyOptions.newmark_search_step_s)."""
 SPREAD = 0.25
 """Half-width of the uniform draw of the starts, as a fraction of the truth."""
 QUIET = ("07", "08", "13")

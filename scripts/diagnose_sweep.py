@@ -57,7 +57,7 @@ def run_one(effect, source, draw, n_tests, duration):
         case = draw_case(building, [effect], seed, n_tests=n_tests, duration_s=duration)
         with tempfile.TemporaryDirectory() as tmp:
             model, data = write_case(case, Path(tmp), source)
-            diag = Diagnoser(DiagnoseOptions(max_rounds=2), log=None).fit(model, data)
+            diag = Diagnoser(DiagnoseOptions(max_rounds=2, baseline="stripped"), log=None).fit(model, data)
         acc = [f for f in diag.findings if f.accepted]
         principal = acc[0].effect if acc else "none"
         return {"effect": effect, "source": source, "seed": seed, "building": building, "principal": principal,

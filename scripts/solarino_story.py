@@ -50,12 +50,13 @@ def main(argv=None):
         data.write_text(yaml.safe_dump(m, sort_keys=False))
 
     from drakeiso.diagnose.cli import diagnose
+    from drakeiso.diagnose.core import DiagnoseOptions
     from drakeiso.identify.reaction import free_body_comparison, reaction_from_test
     from drakeiso.io.dataset import load_dataset
     from drakeiso.io.model_file import load_model
 
     model_path = ROOT / "models" / "solarino" / "solarino_thm_ccfm.yaml"
-    diag = diagnose(model_path, data, out / "diagnosis")
+    diag = diagnose(model_path, data, out / "diagnosis", DiagnoseOptions(baseline="stripped"))
     fp = diag.final["params"]
     lk, lc = fp.get("lambda_k"), fp.get("lambda_c")
     story = {"principal_effect": diag.principal,

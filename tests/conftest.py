@@ -33,9 +33,11 @@ def write_model(tmp_path, yaml_text: str, stiffness=None, name: str = "model.yam
     return load_model(path)
 
 
-def accurate_config(accuracy: float = 1e-9, max_step_size: float = 0.01) -> SimulatorConfig:
-    """Error-controlled RK3 at a tight accuracy, dense output (no forced publishes)."""
-    return SimulatorConfig(integration_scheme="runge_kutta3", accuracy=accuracy,
+def accurate_config(accuracy: float = 1e-9, max_step_size: float = 0.01,
+                    scheme: str = "runge_kutta3") -> SimulatorConfig:
+    """Error-controlled ``scheme`` (Drake's name; RK3 by default) at a tight accuracy, dense
+    output (no forced publishes); max_step_size in s."""
+    return SimulatorConfig(integration_scheme=scheme, accuracy=accuracy,
                            max_step_size=max_step_size, use_error_control=True,
                            publish_every_time_step=False)
 

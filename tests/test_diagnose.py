@@ -41,7 +41,7 @@ def run_case(effects, building, seed, tmp_path, source="drake", n_tests=2, durat
     (the sweep and the slow tests run the full one)."""
     case = draw_case(building, effects, seed, n_tests=n_tests, duration_s=duration_s)
     model, data = write_case(case, tmp_path / "case", source)
-    opts = dict(max_rounds=1, max_candidates=2) | options
+    opts = dict(max_rounds=1, max_candidates=2, baseline="stripped") | options
     diag = Diagnoser(DiagnoseOptions(**opts), log=None).fit(model, data)
     return case, diag
 
@@ -128,7 +128,8 @@ def test_cli_finds_sensor_orientation_and_writes_report(tmp_path):
     model, data = write_case(case, tmp_path / "c")
     out = tmp_path / "out"
     p = subprocess.run([sys.executable, "-m", "drakeiso.cli", "diagnose", str(model), str(data), "--out", str(out),
-                        "--quiet", "--max-rounds", "1", "--max-candidates", "2"], capture_output=True, text=True)
+                        "--quiet", "--max-rounds", "1", "--max-candidates", "2", "--baseline", "stripped"],
+                       capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     d = json.loads((out / "diagnosis.json").read_text())
     for key in ("model", "nrmse", "params"):

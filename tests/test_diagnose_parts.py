@@ -38,7 +38,7 @@ def small_fitter(tmp_path_factory):
     model, data = write_case(case, d)
     spec, _, ds = load_inputs(model, data)
     ctx = Context.of(spec, ds, model)
-    rung = baseline(spec, ctx)
+    rung = baseline(spec, ctx, "stripped")
     return case, Fitter(rung, model, ds, 0.005), rung, (model, ds)
 
 
@@ -166,24 +166,24 @@ def test_pool_worker_exits_with_its_parent(tmp_path):
 def test_truth_runs_resolve_a_flexible_buildings_small_channels():
     """The hidden-effect data must be the truth's response, not its integration error: on
     the five-test benchmark's flexible draw (release 1, 4 s) every channel of the truth run
-    (synth.truth_config) is within 10 % of the 2 % noise of a fixed 0.25 ms run.  With a
-    5 ms step cap the base's y channels are 15 % of their scale off (0.31 over 10 s)."""
-    from pydrake.systems.analysis import SimulatorConfig
+    (synth.truth_config) is within 10 % of the 2 % noise of scipy's RK45 at rtol 1e-8
+    (drakeiso.validation.peers.scipy_release, an independent integration of the continuous
+    equations; within 4e-5 of the Newmark scheme at 0.1 ms on every channel).  With a 5 ms
+    step cap the base's y channels are 15 % of their scale off (0.31 over 10 s)."""
+    from drakeiso.validation.peers import scipy_release
     from drakeiso.validation.synth import BUILDINGS, truth_config
     from drakeiso.diagnose.problem import perpendicular_sensors
     from drakeiso.io.model_file import model_from_spec
     from drakeiso.simulate import Excitation, simulate
     case = draw_case("solarino", ["superstructure_flexibility"], 31, n_tests=5, duration_s=4.0)
     model = model_from_spec(perpendicular_sensors(case.truth), BUILDINGS["solarino"])
-    fine = SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=2.5e-4, use_error_control=False,
-                           publish_every_time_step=False)
-    run = {k: simulate(model, Excitation.release(case.u0_m[0], case.direction), 4.0, output_dt_s=0.01,
-                       config=c).sensor_accelerations_m_s2 for k, c in (("truth", truth_config(model)), ("fine", fine))}
     real = [i for i, n in enumerate(model.sensor_names()) if "~" not in n]
-    ref = run["fine"][:, real]
+    ref = scipy_release(model, case.u0_m[0], 4.0, 0.01, direction=case.direction).sensor_accelerations_m_s2[:, real]
+    truth = simulate(model, Excitation.release(case.u0_m[0], case.direction), 4.0, output_dt_s=0.01,
+                     config=truth_config(model)).sensor_accelerations_m_s2[:, real]
     sd = ref.std(axis=0)
     scale = np.maximum(sd, 0.1 * sd.max())  # the diagnosis's normalisation (problem.Residuals)
-    err = np.sqrt(np.mean((run["truth"][:, real] - ref) ** 2, axis=0)) / scale
+    err = np.sqrt(np.mean((truth - ref) ** 2, axis=0)) / scale
     assert err.max() < 0.1 * case.noise, dict(zip([model.sensor_names()[i] for i in real], err.round(5)))
 
 

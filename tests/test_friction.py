@@ -49,21 +49,42 @@ def peaks(t, x, floor=0.0):
     return np.array(out_t), np.array(out_x)
 
 
-@pytest.fixture(scope="module")
-def ccfm_run(tmp_path_factory):
+REFERENCE = accurate_config(1e-9, scheme="runge_kutta5")
+"""Integrator of the CCFM records: Drake's error-controlled RK5 at accuracy 1e-9, on the
+continuous diagram.  Convergence check on the 31 s record against RK5 at 1e-10: base
+displacement within 1.1e-7 m while sliding and 3.5e-7 m while stuck (RK3 at 1e-8: 2.0e-7 and
+2.4e-7 m, with 2.1× the derivative evaluations: 204 000 against 95 000), and every quantity
+the tests below assert on within 0.005 of its tolerance of the 1e-10 value (drift 0.040 of
+its bound against 0.044)."""
+
+
+def _ccfm_run(tmp_path_factory, duration_s: float):
     from conftest import write_model
     model = write_model(tmp_path_factory.mktemp("ccfm"), FRICTION_YAML.format(
         m=MASS, k=K, friction=f"{{model: CCFM, friction_force_N: {F_FRIC!r}, "
                               f"stick_stiffness_N_per_m: {1e3 * K!r}}}"))
-    runner = Runner(model, Excitation.release(U0), accurate_config(1e-8))
-    res = runner.run(31.0, output_dt_s=0.002)
+    runner = Runner(model, Excitation.release(U0), REFERENCE)
+    res = runner.run(duration_s, output_dt_s=0.002)
     x = res.base_displacement_m(runner.building.layout)[:, 0]
     return model, res, x
 
 
+@pytest.fixture(scope="module")
+def ccfm_run(tmp_path_factory):
+    """The release followed through the ten sliding half cycles (1 s each) and 20 s stuck."""
+    return _ccfm_run(tmp_path_factory, 31.0)
+
+
+@pytest.fixture(scope="module")
+def ccfm_sliding_run(tmp_path_factory):
+    """The first 11 s of the same release: the ten sliding half cycles and the stop (the
+    stuck interval, where the undamped stick spring rings, costs most of the 31 s run)."""
+    return _ccfm_run(tmp_path_factory, 11.0)
+
+
 @pytest.mark.integration
-def test_ccfm_amplitude_decays_by_4F_over_k_per_cycle(ccfm_run):
-    _, res, x = ccfm_run
+def test_ccfm_amplitude_decays_by_4F_over_k_per_cycle(ccfm_sliding_run):
+    _, res, x = ccfm_sliding_run
     t = res.time_s
     moving = t < 10.5  # 10 half periods of 1 s, then stuck
     tp, xp = peaks(t[moving], x[moving], floor=F_FRIC / K)
@@ -108,8 +129,8 @@ def test_ccfm_sticks_inside_band_without_drift(ccfm_run):
 
 
 @pytest.mark.integration
-def test_ccfm_friction_force_is_constant_while_sliding(ccfm_run):
-    _, res, x = ccfm_run
+def test_ccfm_friction_force_is_constant_while_sliding(ccfm_sliding_run):
+    _, res, x = ccfm_sliding_run
     v = res.plant_state[:, 1]
     ff = res.bearing_force_N["friction"][:, 0, 0]
     sliding = (np.abs(v) > 1e-2) & (res.time_s < 10.0)

@@ -130,7 +130,7 @@ def test_per_group_friction_scale_equals_the_lumped_sum(tmp_path):
     round-off, and a scale off by 10 % is far from them."""
     path = _per_group_layout(tmp_path)
     ctx = _context(path)
-    rung = EXTENSIONS["coulomb_friction"].extend(baseline(ctx.file_spec, ctx), ctx)
+    rung = EXTENSIONS["coulomb_friction"].extend(baseline(ctx.file_spec, ctx, "stripped"), ctx)
     names = [p.name for p in rung.params]
     assert {"friction_scale[A]", "friction_scale[B]"} <= set(names)
 
@@ -164,7 +164,7 @@ def test_frictionless_sliders_get_a_force_and_rubber_groups_keep_their_ratios(tm
         "    - {name: S1, position_m: [0.0, -1.0], friction: {model: CCFM, friction_force_N: 0}}"]
     path = _write(tmp_path, "mixed", lines)
     ctx = _context(path)
-    rung = baseline(ctx.file_spec, ctx)
+    rung = baseline(ctx.file_spec, ctx, "stripped")
     rung = EXTENSIONS["coulomb_friction"].extend(rung, ctx)
     rung = EXTENSIONS["trilinear_hysteresis"].extend(rung, ctx)
     names = [p.name for p in rung.params]
@@ -247,7 +247,7 @@ def test_hidden_effect_is_found_on_a_bearing_layout(effect, tol, tmp_path):
     from drakeiso.validation.synth import write_case
     case = _solarino_layout_case(effect)
     model, data = write_case(case, tmp_path / "case")
-    diag = Diagnoser(DiagnoseOptions(max_rounds=1, max_candidates=2), log=None).fit(model, data)
+    diag = Diagnoser(DiagnoseOptions(max_rounds=1, max_candidates=2, baseline="stripped"), log=None).fit(model, data)
     acc = [f for f in diag.findings if f.accepted]
     assert acc and acc[0].effect == effect, [(f.effect, f.accepted, f.gain) for f in diag.findings]
     for name, t in tol.items():

@@ -141,10 +141,11 @@ def test_any_simulator_gives_the_same_result(solarino_thm_ccfm):
     np.testing.assert_allclose(x, ref.plant_state[-1], rtol=0, atol=1e-12 * np.max(np.abs(ref.plant_state)))
 
 
-def test_default_config_falls_back_for_fps_and_checks_the_output_interval(solarino_thm_ccfm):
+def test_default_config_falls_back_for_tfp_and_checks_the_output_interval(solarino_thm_ccfm):
     from drakeiso.io.model_file import load_model
     from conftest import REPO
-    fps = MakeIsolatedBuildingDiagram(load_model(REPO / "models" / "fps_block" / "fps_block.yaml"))
+    # TFP: no fixed-step form (FPS: drakeiso.fps_newmark, tests/test_fps_newmark.py)
+    fps = MakeIsolatedBuildingDiagram(load_model(REPO / "models" / "tfp_block" / "tfp_block.yaml"))
     assert not newmark_supported(fps)
     assert default_config(fps) is CONTINUOUS_CONFIG
     with pytest.raises(NotImplementedError, match="fixed-step form|plan"):

@@ -120,6 +120,48 @@ def test_worker_pool_keeps_the_order_of_the_items():
     assert not pool.running
 
 
+def _die_on_negative(chunk):
+    if any(v < 0 for v in chunk):
+        os._exit(9)  # what the system's out-of-memory killer leaves of a worker
+    return chunk
+
+
+@pytest.mark.integration
+def test_a_worker_that_dies_is_one_line_and_exit_1(capsys):
+    from drakeiso.cli import main
+    from drakeiso.optimize import WorkerDied
+
+    with WorkerPool(2, _init_nothing) as pool:
+        assert pool.map_split(_die_on_negative, [1, 2, 3]) == [1, 2, 3]
+        with pytest.raises(WorkerDied) as e:
+            pool.map_split(_die_on_negative, [1, -2, 3, 4])
+    msg = str(e.value)
+    assert "\n" not in msg and "died" in msg and "resume" in msg
+    # the command line prints that line and exits 1 (not a traceback)
+    import drakeiso.cli as cli
+
+    def boom(args):
+        raise WorkerDied(2)
+    parser = cli.build_parser
+    try:
+        cli.build_parser = lambda: _ParserReturning(boom)
+        assert main([]) == 1
+    finally:
+        cli.build_parser = parser
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("drakeiso: error: a worker process")
+
+
+class _ParserReturning:
+    def __init__(self, func):
+        self.func = func
+
+    def parse_args(self, argv):
+        import argparse
+
+        return argparse.Namespace(func=self.func)
+
+
 # ------------------------------------------------------------------ identification
 class ToyProblem:
     """Free vibration y = exp(−ζωt)·cos(ωt), ω = 2π·f, ζ = 0.05, sampled at 50 Hz for 2 s;
@@ -143,7 +185,7 @@ class ToyProblem:
         self.window_s = window_s
         return self
 
-    def set_integrator(self, step_s, accuracy):
+    def set_integrator(self, step_s, accuracy, newmark_step_s=None):
         return self
 
     def model_for(self, values):

@@ -146,7 +146,7 @@ def test_diagnosis_reports_a_residual_no_model_explains(tmp_path):
 
     case = draw_case("frame3", ["none"], 11, n_tests=2, duration_s=2.0)
     model, data = write_case(case, tmp_path / "case")
-    clean = Diagnoser(DiagnoseOptions(max_rounds=0), log=None).fit(model, data)
+    clean = Diagnoser(DiagnoseOptions(max_rounds=0, baseline="stripped"), log=None).fit(model, data)
     assert clean.outcome == "none" and clean.final["explained"]
     assert clean.final["excess_over_noise"] < 1.5
     for t in load_dataset(data).tests:
@@ -158,7 +158,7 @@ def test_diagnosis_reports_a_residual_no_model_explains(tmp_path):
         p = 10 * noise_sigma(y[:, i:i + 1])[0] ** 2
         y[:, i] += np.where(y[:, 0] < 1.0, np.sqrt(2 * p) * np.sin(2 * np.pi * 3.0 * y[:, 0]), 0.0)
         np.savetxt(csv, y, delimiter=",", header=head, comments="", fmt="%.17g")
-    diag = Diagnoser(DiagnoseOptions(max_rounds=0), log=None).fit(model, data)
+    diag = Diagnoser(DiagnoseOptions(max_rounds=0, baseline="stripped"), log=None).fit(model, data)
     write_report(diag, tmp_path / "out", plots=False)
     j = json.loads((tmp_path / "out" / "diagnosis.json").read_text())
     assert j["outcome"] == "unexplained" and j["final"]["explained"] is False

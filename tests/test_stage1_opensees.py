@@ -38,6 +38,10 @@ def test_release_time_trims_the_hold(tmp_path):
     assert test.accelerations_m_s2[0, 0] == 1.0  # the released state: cos(0)
     kept = load_dataset(path, keep_pre_release=True).tests[0]
     assert kept.n_samples == len(t) and kept.release_time_s == 0.5
+    np.testing.assert_array_equal(test.pre_release_m_s2, y[:k])  # the hold, kept beside the record
+    again = load_dataset(write_dataset(tmp_path / "again.yaml", Dataset("d", [test])))
+    np.testing.assert_array_equal(again.tests[0].pre_release_m_s2, y[:k])  # written back before the release
+    np.testing.assert_array_equal(again.tests[0].accelerations_m_s2, y[k:])
 
 
 @pytest.mark.parametrize("value, problem", [(0.505, "not a sample time"), (5.0, "not a sample time"),
@@ -123,6 +127,34 @@ def test_rest_before_release_removes_the_antialias_edge():
     j_odd = odd.fit({"r": sharp[:, None]}).objective
     j_rest = rest.fit({"r": sharp[:, None]}).objective
     assert j_odd > 1e-3 and j_rest < 1e-2 * j_odd
+
+
+def test_release_sample_is_the_midpoint_of_the_anti_aliased_step():
+    """The recorder's anti-alias filter samples the release step at about its midpoint;
+    reading the simulated first sample as that midpoint removes the half sample of released
+    force (impulse ½·a(0)·dt) that the low-passed start otherwise carries; the recorded hold
+    before the release leads the measured low-pass exactly as the whole record's low-pass."""
+    from drakeiso.identify.core import Objective, lowpass
+
+    sharp, recorded = _released_pair()
+    names = {"r": ["01"]}
+    instant = Objective({"r": recorded[:, None]}, 200.0, names, lowpass_hz=2.0, rest_before_s=2.0,
+                        release_midpoint=False)
+    mid = Objective({"r": recorded[:, None]}, 200.0, names, lowpass_hz=2.0, rest_before_s=2.0)
+    j_instant = instant.fit({"r": sharp[:, None]}).objective
+    j_mid = mid.fit({"r": sharp[:, None]}).objective
+    assert j_mid < 0.2 * j_instant  # measured 0.15
+    # a hold recorded before the release: the lead is the record's own samples, not zeros
+    import scipy.signal
+
+    q, fs = 5, 200.0
+    t = np.arange(800 * q) / (q * fs)
+    fine = np.concatenate([np.zeros(400 * q), -0.8 * np.cos(2 * np.pi * 0.5 * t)])
+    fine = fine + 0.05 * np.sin(2 * np.pi * 0.3 * np.arange(len(fine)) / (q * fs))  # not at rest before
+    rec = scipy.signal.sosfiltfilt(scipy.signal.butter(4, 80.0, fs=q * fs, output="sos"), fine)[::q]
+    held, after = rec[:400, None], rec[400:, None]
+    ob = Objective({"r": after}, fs, names, lowpass_hz=2.0, rest_before_s=2.0, held={"r": held})
+    np.testing.assert_allclose(ob.meas["r"], lowpass(rec[:, None], fs, 2.0)[400:], atol=1e-9)
 
 
 def test_rest_before_release_is_the_filter_matrix():

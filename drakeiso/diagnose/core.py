@@ -1,4 +1,11 @@
-"""The diagnosis: fit the baseline, read the residual's evidence, extend, measure the gain.
+"""The diagnosis: fit the baseline, read the residual's evidence, extend or remove, measure
+the gain.
+
+The baseline (``DiagnoseOptions.baseline``, drakeiso.diagnose.ladder) is by default the model
+as the file documents it, calibrated in the values that are uncertain but not missing
+physics (stiffness scales per bearing group, yield displacements, viscous damping, the
+release amplitudes; the channel offsets are removed in closed form); ``stripped`` starts
+from the simplest model consistent with the file instead.
 
 Estimator shape (scikit-learn / pysindy): ``Diagnoser(options).fit(model_path,
 dataset_path)`` returns a :class:`Diagnosis` (plain object; ``to_dict`` is the
@@ -18,6 +25,13 @@ Forward selection, per round:
     gain ≥ ``min_gain``, the improvement is positive on average over time blocks of
     ``block_s`` (block z > 0) and the BIC (N ln(RSS/N) + p ln N over the in-sample residual
     samples) decreases.  With one test the same checks run on in-sample residuals;
+ 3b. from the documented baseline, every documented effect that can be removed
+    (drakeiso.diagnose.ladder.REMOVALS: friction → none, THM → BHM, LDM → SDM, μ(v) →
+    Coulomb, eccentricity → 0, flexible → rigid) is a candidate too, fitted from the current
+    optimum, and accepted by the removal rule (REMOVAL_RULE): ΔBIC < 0 and either a held-out
+    gain ≥ −``removal_tolerance`` with fewer coordinates (the data do not need the effect) or
+    the acceptance test of an extension (the data contradict it).  Its finding is
+    ``unsupported:<effect>``;
  4. a refinement (velocity_dependent_friction ⊃ coulomb_friction) is preferred to the
     simpler effect only if it beats the simpler model — refitted from the refinement's
     optimum — by z ≥ ``z_min`` and a gain ≥ ``refine_min_gain``;
@@ -42,8 +56,8 @@ from pathlib import Path
 
 import numpy as np
 
-from drakeiso.diagnose.evidence import evidence
-from drakeiso.diagnose.ladder import EXTENSIONS, Context, baseline
+from drakeiso.diagnose.evidence import Evidence, evidence
+from drakeiso.diagnose.ladder import BASELINES, EXTENSIONS, REMOVALS, REMOVED, Context, baseline, friction_level
 from drakeiso.diagnose import outcome as _outcome
 from drakeiso.bearings import registry
 from drakeiso.diagnose.problem import ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
@@ -80,6 +94,19 @@ class DiagnoseOptions:
     white_excess: float = 0.07
     """Residual excess over the noise power (-) below which nothing is left to explain: an
     extension that removed all of it would gain at most 1 − 1/√(1 + excess) < ``min_gain``."""
+    baseline: str = "documented"
+    """``documented``: the model file as documented, calibrated; ``stripped``: the simplest
+    model consistent with it (drakeiso.diagnose.ladder)."""
+    removal_tolerance: float = 0.01
+    """Largest held-out loss (−gain, -) of a removal that drops coordinates and is still
+    accepted (REMOVAL_RULE)."""
+
+
+REMOVAL_RULE = ("a documented effect is removed when the model without it has a lower BIC (ΔBIC < 0) and either "
+                "predicts the held-out tests at least as well with fewer coordinates (held-out gain ≥ "
+                "−removal_tolerance) or improves them as an accepted extension must (gain ≥ min_gain, z ≥ z_min, "
+                "block z > 0)")
+"""The removal rule of the module docstring (step 3b), as diagnosis.json states it."""
 
 
 @dc.dataclass
@@ -98,6 +125,8 @@ class Finding:
     params: dict = dc.field(default_factory=dict)
     round: int = 0
     held_out: bool = True
+    kind: str = "extension"
+    """``extension`` (an effect added) or ``removal`` (a documented effect taken out)."""
 
 
 @dc.dataclass
@@ -126,11 +155,28 @@ class Diagnosis:
 
     @property
     def answer(self) -> str:
-        """The engineer's answer in two sentences (drakeiso.diagnose.outcome.answer)."""
-        return _outcome.answer(self)
+        """The engineer's answer in two sentences (drakeiso.diagnose.outcome.answer); an
+        accepted removal is named in the first."""
+        rem = [f for f in self.findings if f.accepted and f.kind == "removal"]
+        if not rem:
+            return _outcome.answer(self)
+        view = dc.replace(self, findings=[f for f in self.findings if f.kind != "removal"])
+        text = _outcome.answer(view)
+        cut = min(i for i in (text.find(" The final model ("), text.find(" Something remains"), len(text)) if i >= 0)
+        ext = [f for f in view.findings if f.accepted]
+        b, fin = self.baseline, self.final
+        key = "held_out_nrmse" if b.get("held_out_nrmse") is not None and fin.get("held_out_nrmse") is not None \
+            else "nrmse"
+        first = (f"The data contradict the model file: {_outcome._join([f.evidence for f in rem])} "
+                 f"({_outcome._join([f'`{f.effect}`' for f in rem])})"
+                 + (f", and the model misses {_outcome._join([f'`{f.effect}`' for f in ext])}" if ext else "")
+                 + f"; correcting it changes the {'held-out ' if key != 'nrmse' else ''}NRMSE from {b[key]:.4f} "
+                 f"to {fin[key]:.4f}.")
+        return first + text[cut:]
 
     def to_dict(self) -> dict:
-        return {"outcome": self.outcome, "answer": self.answer,
+        return {"outcome": self.outcome, "answer": self.answer, "baseline_kind": self.baseline.get("kind"),
+                "removal_rule": REMOVAL_RULE if self.baseline.get("kind") == "documented" else None,
                 "baseline": self.baseline, "findings": [dc.asdict(f) for f in self.findings], "final": self.final,
                 "principal_effect": self.principal, "rounds": self.rounds, "features": self.features,
                 "wall_time_s": self.wall_time_s, "simulations": self.simulations}
@@ -286,21 +332,30 @@ class Diagnoser:
         if L is not None:
             parts.append(f"{L.hysteresis.model} isolation")
             if L.friction is not None:
-                parts.append("velocity-dependent friction" if "velocity_dependent_friction" in rung.effects
+                parts.append("velocity-dependent friction" if L.friction.slow_to_fast != 1.0
                              else f"{L.friction.model} friction")
-            if "torsion" in rung.effects:
+            if L.viscous_damping_ratio:
+                parts.append("viscous damping")
+            if "torsion" in rung.effects or any(L.eccentricity_m):
                 parts.append("eccentric device")
         else:
-            kinds = {b.fps.model for b in rung.spec.isolation.bearings if b.fps is not None}
+            bs = rung.spec.isolation.bearings
+            kinds = {b.fps.model for b in bs if b.fps is not None}
             if kinds:
                 parts.append("/".join(sorted(kinds)) + " pendulum bearings")
-            if any(b.fps is not None and b.fps.mu > 0 for b in rung.spec.isolation.bearings):
-                parts.append("friction")
-            rubber = {b.hysteresis.model for b in rung.spec.isolation.bearings if b.hysteresis is not None}
+            if any(b.fps is not None and b.fps.mu > 0 for b in bs):
+                parts.append("velocity-dependent friction" if any(b.fps is not None and b.fps.mu > 0 and
+                                                                  b.fps.mu_slow >= 0 for b in bs) else "friction")
+            rubber = {b.hysteresis.model for b in bs if b.hysteresis is not None}
             if rubber:
                 parts.append("/".join(sorted(rubber)) + " rubber bearings")
-            if any(b.friction is not None and b.fps is None for b in rung.spec.isolation.bearings):
-                parts.append("sliders")
+            sliders = [b for b in bs if b.friction is not None and b.fps is None]
+            if sliders:
+                live = [b for b in sliders if friction_level(b.friction) > 0]
+                parts.append(("sliders" if live else "frictionless sliders")
+                             + (" (velocity-dependent)" if any(b.friction.slow_to_fast != 1.0 for b in live) else ""))
+            if any(b.viscous_N_s_per_m for b in bs):
+                parts.append("viscous dampers")
             if "torsion" in rung.effects:
                 parts.append("eccentric bearing layout")
         ori = [p.path[len(ORIENTATION):] for p in rung.params if p.path.startswith(ORIENTATION)]
@@ -320,6 +375,7 @@ class Diagnoser:
     # -- the estimator --------------------------------------------------------------------
     def fit(self, model_path, dataset_path) -> Diagnosis:
         t0 = time.time()
+        check_options(self.o)
         self.model_path = Path(model_path)
         self.file_spec, self.file_model, self.ds = load_inputs(model_path, dataset_path)
         with FitPool(self.o.workers, self.model_path, self.ds):
@@ -331,7 +387,7 @@ class Diagnoser:
         self.simulations = 0
         ctx = Context.of(self.file_spec, self.ds, self.model_path)
         cur = self._fit_baseline(ctx)
-        base = self._summary(cur.fitter, cur.fit, cur.held_out)
+        base = self._summary(cur.fitter, cur.fit, cur.held_out) | {"kind": self.o.baseline}
         base_ho = cur.held_out
         fits = {"baseline": (cur.fitter, cur.fit)}
         findings, rounds, feats0 = [], [], None
@@ -352,6 +408,10 @@ class Diagnoser:
                 c = self._candidate(e, cur, ctx)
                 if c is not None:
                     results[e.effect] = c
+            if self.o.baseline == "documented":
+                for rem in REMOVALS.values():
+                    if rem.applies(cur.fit.rung, ctx):
+                        results[rem.name] = self._removal(rem, cur, ctx)
             self._check_refinements(results, cur)
             new, best = self._findings(results, cur, rd)
             findings += new
@@ -373,7 +433,7 @@ class Diagnoser:
     def _fit_baseline(self, ctx) -> "Candidate":
         """The baseline rung fitted, with its held-out residuals; also records the nominal
         values (the documented ones, and the nominal u0) that candidates start from."""
-        rung = baseline(self.file_spec, ctx)
+        rung = baseline(self.file_spec, ctx, self.o.baseline)
         self.nominal = rung.named()
         ss = self.file_spec.superstructure
         if ss.stiffness_file:  # the documented condensed superstructure: the flexible rung's nominal start
@@ -395,17 +455,42 @@ class Diagnoser:
                 chosen.append(ev[ref])
         return chosen
 
-    def _compare(self, evidence_, fitter, fit, ho, cur, screened) -> "Candidate":
+    def _compare(self, evidence_, fitter, fit, ho, cur, screened, dropped=None) -> "Candidate":
         """A fitted rung (held-out residuals ``ho``) against the current one ``cur``: the
         gain and z against its held-out residual (its in-sample one when not ``screened``),
-        block z, ΔBIC and the significance test of the module docstring."""
+        block z, ΔBIC and the significance test of the module docstring; ``dropped``: the
+        coordinates a removal takes out (None: an extension), judged by REMOVAL_RULE."""
         ref = cur.held_out if screened else cur.fit.residuals
         gain = 1.0 - _nrmse(ho) / max(_nrmse(ref), 1e-300)
         z = _noise_z(ref, ho, fitter.res.sigma)
         zb = _block_z(ref, ho, self.ds.tests[0].sample_rate_hz, self.o.block_s)
         dbic = self._bic(fit) - self._bic(cur.fit)
-        ok = screened and gain >= self.o.min_gain and z >= self.o.z_min and zb > 0 and dbic < 0
-        return Candidate(evidence_, fitter, fit, ho, gain, z, dbic, ok, zb, screened)
+        better = gain >= self.o.min_gain and z >= self.o.z_min and zb > 0
+        if dropped is not None:
+            better = better or (dropped > 0 and gain >= -self.o.removal_tolerance)
+        ok = screened and better and dbic < 0
+        return Candidate(evidence_, fitter, fit, ho, gain, z, dbic, ok, zb, screened,
+                         "extension" if dropped is None else "removal")
+
+    def _removal(self, rem, cur, ctx) -> "Candidate":
+        """The current rung without the documented effect of ``rem``, fitted from the current
+        optimum and from the nominal values (no search: the remaining coordinates start near
+        their optimum), compared by REMOVAL_RULE; held-out tests only when its in-sample
+        BIC is lower (a necessary condition of the rule)."""
+        r_c = rem.remove(cur.fit.rung, ctx)
+        nominal = r_c.values.copy()
+        for i, p in enumerate(r_c.params):
+            if p.name in self.nominal:
+                nominal[i] = self.nominal[p.name]
+        f_c, fit_c = self._fit(r_c, starts=[r_c.values, nominal], groups=2)
+        screened = self._bic(fit_c) < self._bic(cur.fit)
+        ho_c = self._held_out(f_c, fit_c) if screened else fit_c.residuals
+        ev = Evidence(rem.name, 0.0, rem.claim, {"documented": rem.subject, "change": rem.change})
+        c = self._compare(ev, f_c, fit_c, ho_c, cur, screened, len(cur.fit.rung.params) - len(r_c.params))
+        self.log(f"  {rem.name}: NRMSE {fit_c.nrmse:.4f}, held out {_nrmse(cur.held_out):.4f} -> {_nrmse(ho_c):.4f} "
+                 f"(gain {c.gain:+.3f}, z {c.z:.1f}, dBIC {c.delta_bic:.0f})"
+                 + (" accepted by the removal rule" if c.accepted else ""))
+        return c
 
     def _candidate(self, e, cur, ctx) -> "Candidate | None":
         """The current rung extended by effect ``e``, fitted from two starts — the current
@@ -441,7 +526,7 @@ class Diagnoser:
         refinement look necessary; then the refinement stays accepted only if it beats the
         simpler model by z ≥ ``z_min`` and a gain ≥ ``refine_min_gain``."""
         for eff, res in list(results.items()):
-            ref = EXTENSIONS[eff].refines
+            ref = EXTENSIONS[eff].refines if eff in EXTENSIONS else ""
             if res.accepted and ref in results:
                 rich = res.fit.rung.named()
                 r_ref = results[ref].fit.rung
@@ -469,9 +554,11 @@ class Diagnoser:
         for r in ranked:
             e = r.evidence
             before = _nrmse(cur.held_out) if r.screened else cur.fit.nrmse
-            out.append(Finding(e.effect, e.text, EXTENSIONS[e.effect].text, before, _nrmse(r.held_out), r.gain,
+            step = EXTENSIONS[e.effect].text if r.kind == "extension" else REMOVALS[e.effect[len(REMOVED):]].text
+            out.append(Finding(e.effect, e.text, step, before, _nrmse(r.held_out), r.gain,
                                r is best, e.score, r.z, r.delta_bic, r.fit.nrmse,
-                               self._summary(r.fitter, r.fit)["params"], rd, r.screened and len(self.ds.tests) > 1))
+                               self._summary(r.fitter, r.fit)["params"], rd, r.screened and len(self.ds.tests) > 1,
+                               r.kind))
         return out, best
 
 
@@ -490,6 +577,15 @@ class Candidate:
     accepted: bool = False
     block_z: float = 0.0
     screened: bool = False
+    kind: str = "extension"
+
+
+def check_options(o: DiagnoseOptions) -> None:
+    """Options a diagnosis cannot run with are an InputError (before any work)."""
+    if o.baseline not in BASELINES:
+        raise InputError(None, "baseline", f"unknown baseline {str(o.baseline)[:40]!r} (one of {', '.join(BASELINES)})")
+    if not (0.0 <= o.removal_tolerance < 1.0):
+        raise InputError(None, "removal_tolerance", f"must be in [0, 1), got {o.removal_tolerance!r}")
 
 
 def _input_hash(model_path, dataset_path, ds) -> str:

@@ -30,6 +30,7 @@ import math
 import numpy as np
 import scipy.signal
 
+from drakeiso.diagnose.ladder import has_friction
 from drakeiso.modal import modal_analysis
 
 
@@ -148,7 +149,7 @@ def evidence(fit, fitter, ctx, file_model) -> tuple[dict, dict]:
     out = {}
     _flexibility(S, file_model, out)
     _torsion(S, out)
-    amp_err = _friction(S, "coulomb_friction" in fit.rung.effects, feats["whiteness"]["excess_over_noise"], out)
+    amp_err = _friction(S, has_friction(fit.rung.spec), feats["whiteness"]["excess_over_noise"], out)
     corr, slope = _period_amplitude(S, amp_err, out)
     _large_deformation(S, corr, slope, out)
     _orientation(S, out)
@@ -336,7 +337,7 @@ def _friction(S, has_friction: bool, excess_over_noise: float, out) -> list:
     out["velocity_dependent_friction"] = Evidence(
         "velocity_dependent_friction", float(vd_score),
         f"decrement per half cycle neither constant nor proportional to amplitude (mixedness {mixed:.2f})"
-        + (" after Coulomb friction was added" if has_fric else ""), {"mixedness": mixed})
+        + (" with the model's Coulomb friction" if has_fric else ""), {"mixedness": mixed})
     return amp_err
 
 

@@ -1,11 +1,36 @@
-"""The model ladder: the baseline a diagnosis starts from, and one extension per effect.
+"""The model ladder: the baseline a diagnosis starts from, one extension per effect, and
+one removal per documented effect.
 
-Baseline: the simplest model consistent with the model file — rigid
-superstructure, bilinear hysteresis (BHM) for rubber, SDM for pendulum bearings, no
-friction, no eccentricity, sensors exactly as documented.  Fitted: the hysteresis
-(u_y, f0/k0, f1/k1; or the pendulum radius R) and one release amplitude u0 per test.  On a
-bearing layout: u_y tied over the rubber bearings, and per bearing group factors
-``k0_scale``, ``k1_scale`` on their documented k0, k1 (``*`` paths, RUBBER_SCALE_BOUNDS).
+Two baselines (DiagnoseOptions.baseline):
+
+* ``documented`` (default): the model exactly as the file documents it — superstructure
+  (rigid or flexible), hysteresis law (BHM/THM), friction (sliders, FPS μ, μ(v)),
+  pendulum kinematics (SDM/LDM), eccentricity, viscous damping, sensors.  Calibrated, i.e.
+  fitted because the values are uncertain but the physics is not missing
+  (:func:`documented_calibration`): for a lumped device its slopes (f0, f1, f2 or k0, k1,
+  k2, absolute, f within 0.6–1.6× and k within RUBBER_SCALE_BOUNDS of the documented
+  value), u_y (log, 0.2–5×) and viscous damping ratio ζ (log, 0.2–5×); for a bearing
+  layout, per bearing group (drakeiso.io.model_file.bearing_groups) one factor per
+  documented branch of the rubber bearings (``k0_scale``, ``k1_scale``, ``k2_scale``, log
+  within RUBBER_SCALE_BOUNDS), one on their yield displacements (``u_y_scale``, log
+  0.2–5), one on the documented viscous coefficients (``c_scale``, log 0.2–5) and the
+  pendulum radius of the FPS bearings (``R``, log 0.5–2×, a factor ``R_scale`` when the
+  group documents different radii).  Factors are ``*`` paths: the documented
+  bearing-to-bearing ratios of a group are kept.  Friction levels, u_B and the
+  superstructure's λk, λc stay as documented (an effect, not a calibration).
+* ``stripped``: the simplest model consistent with the model file — rigid
+  superstructure, bilinear hysteresis (BHM) for rubber, SDM for pendulum bearings, no
+  friction, no eccentricity, sensors exactly as documented.  Fitted: the hysteresis
+  (u_y, f0/k0, f1/k1; or the pendulum radius R).  On a bearing layout: u_y tied over the
+  rubber bearings, and per bearing group factors ``k0_scale``, ``k1_scale`` on their
+  documented k0, k1 (``*`` paths, RUBBER_SCALE_BOUNDS).
+
+Both fit one release amplitude u0 per test; the channel offsets are the mean removed from
+every residual (drakeiso.diagnose.problem.Residuals: an offset fitted in closed form).
+
+Each :class:`Removal` takes one documented effect out of a rung (friction → none, THM →
+BHM, LDM → SDM, eccentricity → 0, flexible → rigid, μ(v) → Coulomb) with the coordinates
+that belong to it; drakeiso.diagnose.core accepts it by its removal rule.
 
 Each :class:`Extension` adds the physics of one effect of the vocabulary (docs/diagnosis.md) to
 a rung and declares the new coordinates with bounds and a starting value.  Readings that
@@ -24,7 +49,7 @@ are ours (documented here because the papers do not fix them):
   mass and sensors stay where the file puts them.
 * ``coulomb_friction``: CCFM slider friction F = k0·u_d0 (u_d0 log 0.3–30 mm), or the FPS
   friction coefficient μ of all pendulum bearings (log 0.005–0.3).  Sliders of a bearing
-  layout (friction-law bearings, which the baseline leaves out) come back with their
+  layout (friction-law bearings, which the stripped baseline leaves out) come back with their
   documented laws times one friction scale per bearing group (``friction_scale``, log
   0.1–10, a ``*`` path: the documented slider-to-slider ratios are kept); a group
   documented frictionless gets one friction force per slider ``F_slider`` (N, equal over
@@ -163,7 +188,22 @@ def _lumped_hyst_paths(h: HysteresisSpec):
     return [(f"f{i}_Hz", True) if getattr(h, f"f{i}_Hz") else (f"k{i}_N_per_m", False) for i in range(3)]
 
 
-def baseline(file_spec, ctx: Context) -> Rung:
+BASELINES = ("documented", "stripped")
+"""The baselines a diagnosis can start from (module docstring; DiagnoseOptions.baseline)."""
+
+
+def baseline(file_spec, ctx: Context, kind: str = "documented") -> Rung:
+    """The rung a diagnosis starts from: the model as documented and calibrated, or the
+    stripped one (module docstring)."""
+    if kind == "documented":
+        return documented_baseline(file_spec, ctx)
+    if kind == "stripped":
+        return stripped_baseline(file_spec, ctx)
+    raise InputError(ctx.model_path or file_spec.name, "baseline", f"unknown baseline {str(kind)[:40]!r} "
+                     f"(one of {', '.join(BASELINES)})")
+
+
+def stripped_baseline(file_spec, ctx: Context) -> Rung:
     """The simplest rung consistent with the model file (module docstring)."""
     spec = copy.deepcopy(file_spec)
     spec.superstructure.model = "rigid"
@@ -225,6 +265,79 @@ def baseline(file_spec, ctx: Context) -> Rung:
                 + ", no friction, no eccentricity")
 
 
+def documented_baseline(file_spec, ctx: Context) -> Rung:
+    """The model as the file documents it, with the coordinates of
+    :func:`documented_calibration` and one u0 per test (module docstring)."""
+    spec = copy.deepcopy(file_spec)
+    for i, b in enumerate(spec.isolation.bearings):
+        b.name = _bearing_name(b, i)  # extensions and removals find the file's bearings by name
+    params = documented_calibration(spec, ctx) + _u0_params(ctx)
+    return Rung(spec, params, np.array([p.initial for p in params]), (), "the model as documented, calibrated")
+
+
+def documented_calibration(spec, ctx: Context) -> list:
+    """Coordinates of the values a documented model is calibrated in (module docstring):
+    a lumped device's slopes, u_y and ζ; a layout's per-group factors on the rubber
+    branches, yield displacements and viscous coefficients, and its pendulum radii."""
+    if spec.isolation.lumped is not None:
+        return _lumped_calibration(spec.isolation.lumped)
+    return _rubber_scales(spec, ctx, documented=True) + _viscous_scales(spec, ctx) + _fps_radii(spec, ctx)
+
+
+def _lumped_calibration(L) -> list:
+    """A lumped device's documented slopes (f_i within 0.6–1.6×, k_i within
+    RUBBER_SCALE_BOUNDS of the documented value), u_y (log 0.2–5×) and viscous damping
+    ratio ζ (log 0.2–5×); zero (undocumented) values are not calibrated."""
+    out = []
+    base = "isolation.lumped."
+    h = L.hysteresis
+    if h is not None:
+        m = h.model.strip().lower()
+        n = 1 if m == "linear" else 3 if m in ("thm", "trilinear") else 2
+        for a, freq in _lumped_hyst_paths(h)[:n]:
+            v = getattr(h, a)
+            if v:
+                lo, hi = (0.6, 1.6) if freq else RUBBER_SCALE_BOUNDS
+                out.append(P(a.split("_")[0], base + "hysteresis." + a, lo * v, hi * v, v))
+        if h.u_y_m and m != "linear":
+            out.append(P("u_y", base + "hysteresis.u_y_m", 0.2 * h.u_y_m, 5 * h.u_y_m, h.u_y_m, log=True))
+    if L.viscous_damping_ratio:
+        z = L.viscous_damping_ratio
+        out.append(P("zeta", base + "viscous_damping_ratio", 0.2 * z, 5 * z, z, log=True))
+    return out
+
+
+def _viscous_scales(spec, ctx) -> list:
+    """Per bearing group one factor ``c_scale`` (log 0.2–5) on the documented viscous
+    coefficients viscous_N_s_per_m (N·s/m) of its bearings."""
+    parts = ctx.partition("none", lambda b: b.viscous_N_s_per_m > 0)
+    out = []
+    for label, idx in parts:
+        js = [j for j in (_rung_index(spec, ctx, i) for i in idx) if j is not None]
+        if js:
+            out.append(P("c_scale" + _label(parts, label), "*" + _tied(spec, js, "viscous_N_s_per_m"), 0.2, 5.0, 1.0,
+                         log=True))
+    return out
+
+
+def _fps_radii(spec, ctx) -> list:
+    """Per bearing group the pendulum radius of its FPS bearings (m, log 0.5–2× the
+    documented one; a factor ``R_scale`` when the group documents different radii)."""
+    parts = ctx.partition("none", lambda b: b.fps is not None)
+    out = []
+    for label, idx in parts:
+        js = [j for j in (_rung_index(spec, ctx, i) for i in idx) if j is not None]
+        if not js:
+            continue
+        R = [spec.isolation.bearings[j].fps.radius_m for j in js]
+        sfx = _label(parts, label)
+        if max(R) - min(R) <= 1e-12 * max(R):
+            out.append(P("R" + sfx, _tied(spec, js, "fps.radius_m"), 0.5 * R[0], 2.0 * R[0], R[0], log=True))
+        else:
+            out.append(P("R_scale" + sfx, "*" + _tied(spec, js, "fps.radius_m"), 0.5, 2.0, 1.0, log=True))
+    return out
+
+
 def _matches(name: str, pattern: str) -> bool:
     """Whether a coordinate name matches ``a|b*|…`` (``*``: any name starting so)."""
     return any(name == q or (q.endswith("*") and name.startswith(q[:-1])) for q in pattern.split("|"))
@@ -235,20 +348,32 @@ RUBBER_SCALE_BOUNDS = (0.36, 2.6)
 0.6–1.6 in frequency, i.e. 0.36–2.6 in stiffness."""
 
 
-def _rubber_scales(spec, ctx) -> list:
-    """Baseline stiffness coordinates of a layout's BHM/THM rubber bearings: per bearing
-    group one factor on k0 and one on k1 (and on k2, so that a later k2/k1 ratio stays a
-    ratio), log within RUBBER_SCALE_BOUNDS; the documented bearing-to-bearing ratios are kept."""
+def _rubber_scales(spec, ctx, documented: bool = False) -> list:
+    """Stiffness coordinates of a layout's BHM/THM rubber bearings: per bearing group one
+    factor on k0 and one on k1 (and on the k2 of BHM bearings, so that a later k2/k1 ratio
+    stays a ratio), log within RUBBER_SCALE_BOUNDS; the documented bearing-to-bearing ratios
+    are kept.  ``documented``: also one factor on the k2 of the group's THM bearings
+    (``k2_scale``) and one on their yield displacements (``u_y_scale``, log 0.2–5)."""
     parts = ctx.partition("none", _is_rubber)
     out = []
+    bs = spec.isolation.bearings
     for label, idx in parts:
         js = [j for j in (_rung_index(spec, ctx, i) for i in idx) if j is not None]
         if not js:
             continue
         sfx = _label(parts, label)
-        out += [P("k0_scale" + sfx, "*" + _tied(spec, js, "hysteresis.k0_N_per_m"), *RUBBER_SCALE_BOUNDS, 1.0, log=True),
-                P("k1_scale" + sfx, "*" + _tied(spec, js, "hysteresis.k1_N_per_m") + ";"
-                  + _tied(spec, js, "hysteresis.k2_N_per_m"), *RUBBER_SCALE_BOUNDS, 1.0, log=True)]
+        thm = [j for j in js if bs[j].hysteresis.model.strip().lower() in ("thm", "trilinear")] if documented else []
+        bhm = [j for j in js if j not in thm]
+        k1 = _tied(spec, js, "hysteresis.k1_N_per_m") + (";" + _tied(spec, bhm, "hysteresis.k2_N_per_m") if bhm else "")
+        k0 = _tied(spec, js, "hysteresis.k0_N_per_m")
+        out += [P("k0_scale" + sfx, "*" + k0, *RUBBER_SCALE_BOUNDS, 1.0, log=True),
+                P("k1_scale" + sfx, "*" + k1, *RUBBER_SCALE_BOUNDS, 1.0, log=True)]
+        if thm:
+            out.append(P("k2_scale" + sfx, "*" + _tied(spec, thm, "hysteresis.k2_N_per_m"), *RUBBER_SCALE_BOUNDS, 1.0,
+                         log=True))
+        uy = [j for j in js if bs[j].hysteresis.u_y_m] if documented else []
+        if uy:
+            out.append(P("u_y_scale" + sfx, "*" + _tied(spec, uy, "hysteresis.u_y_m"), 0.2, 5.0, 1.0, log=True))
     return out
 
 
@@ -285,7 +410,10 @@ class Extension:
     coordinates (hint: the evidence's, e.g. a measured frequency)."""
 
     def applies(self, rung: Rung, ctx: Context) -> bool:
-        return self.effect not in rung.effects and self.applies_when(rung, ctx)
+        """Not on a rung that has the effect, or from which the documented effect (or the
+        one it refines) was removed."""
+        removed = REMOVED + self.effect in rung.effects or (self.refines and REMOVED + self.refines in rung.effects)
+        return self.effect not in rung.effects and not removed and self.applies_when(rung, ctx)
 
     def extend(self, rung: Rung, ctx: Context, hint=None) -> Rung:
         return self.build(self, rung, ctx, hint)
@@ -369,6 +497,8 @@ def _extend_torsion(ext, rung, ctx, hint):
     lim = 0.15 * ctx.plan_extent_m
     e0 = float(hint) if hint is not None and abs(hint) < lim else 0.0
     if spec.isolation.lumped is not None:
+        if hint is None or abs(hint) >= lim:  # no hint: from the documented eccentricity
+            e0 = float(np.clip(spec.isolation.lumped.eccentricity_m[j], -lim, lim))
         new = [P(f"e_{'xy'[j]}", f"isolation.lumped.eccentricity_m[{j}]", -lim, lim, e0)]
         vals = [e0]
         if not spec.isolation.lumped.torsional_radius_m:
@@ -417,12 +547,13 @@ def _label(parts, label) -> str:
 
 
 def _slider_missing(rung, ctx) -> bool:
-    """The model file has sliders the rung leaves out or leaves frictionless."""
+    """The model file has sliders the rung leaves out or leaves frictionless (no law, or
+    one with no force: a slider documented frictionless)."""
     spec = rung.spec
     for i, b in enumerate(ctx.file_spec.isolation.bearings):
         if _is_slider(b):
             j = _rung_index(spec, ctx, i)
-            if j is None or spec.isolation.bearings[j].friction is None:
+            if j is None or friction_level(spec.isolation.bearings[j].friction) == 0:
                 return True
     return False
 
@@ -534,7 +665,41 @@ def _extend_velocity_dependent_friction(ext, rung, ctx, hint):
             vref.append(_tied(spec, sliders, "friction.velocity_scale_m_s"))
         if vref:
             new.append(P("v_ref", ";".join(vref), 0.005, 0.5, 0.05, log=True))
+    if not any(_matches(p.name, FRICTION_LEVELS) for p in rung.params):
+        new = _friction_levels(spec, ctx) + new  # a documented friction: its level free with μ(v)
     return rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
+
+
+FRICTION_LEVELS = "u_d0|mu|friction_scale*|F_slider*"
+"""Names of the coordinates that set a friction level (Extension.keep_mean)."""
+
+
+def _friction_levels(spec, ctx) -> list:
+    """Level coordinates of a rung's documented friction, so that μ(v) can keep its mean
+    (Extension.keep_mean): a factor ``friction_scale`` (log 0.1–10) on the lumped law's
+    force terms or, per bearing group, on the sliders' ones; the pendulum bearings' μ (log
+    0.005–0.3, tied)."""
+    iso = spec.isolation
+    if iso.lumped is not None:
+        f = iso.lumped.friction
+        if friction_level(f) == 0:
+            return []
+        paths = ";".join(f"isolation.lumped.friction.{a}" for a in _friction_fields(f))
+        return [P("friction_scale", "*" + paths, 0.1, 10.0, 1.0, log=True)]
+    out = []
+    fps = [i for i in _fps_indices(spec) if iso.bearings[i].fps.mu > 0]
+    if fps:
+        mu = iso.bearings[fps[0]].fps.mu
+        out.append(P("mu", _tied(spec, fps, "fps.mu"), 0.005, 0.3, mu, log=True))
+    parts = ctx.partition("coulomb_friction", _is_slider)
+    for label, idx in parts:
+        js = [j for j in (_rung_index(spec, ctx, i) for i in idx) if j is not None
+              and friction_level(iso.bearings[j].friction) > 0]
+        paths = [f"isolation.bearings[{j}].friction.{a}" for j in js
+                 for a in _friction_fields(iso.bearings[j].friction)]
+        if paths:
+            out.append(P("friction_scale" + _label(parts, label), "*" + ";".join(paths), 0.1, 10.0, 1.0, log=True))
+    return out
 
 
 # trilinear -----------------------------------------------------------------------------
@@ -635,7 +800,7 @@ EXTENSIONS = {
     "velocity_dependent_friction": Extension("velocity_dependent_friction",
                                              "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
                                              scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4)),
-                                             keep_mean="u_d0|mu|friction_scale*|F_slider*",
+                                             keep_mean=FRICTION_LEVELS,
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
@@ -648,3 +813,157 @@ EXTENSIONS = {
 }
 """Effect -> its Extension: the explicit table of the ladder (one entry per effect of
 EFFECTS but ``none``)."""
+
+
+# ----------------------------------------------------------------------------------------
+REMOVED = "unsupported:"
+"""Prefix of a removal's name (``unsupported:coulomb_friction``): in a rung's effects it marks
+a documented effect taken out, and names the finding."""
+
+
+@dc.dataclass
+class Removal:
+    """Takes one documented effect out of a rung: ``strip`` edits the spec (in place),
+    the coordinates matching ``drops`` (``a|b*``) leave with it."""
+
+    effect: str
+    subject: str
+    """What is removed, as a phrase (``the documented friction``)."""
+    change: str
+    """The edit, as a phrase (``friction → none``)."""
+    drops: str
+    present: typing.Callable = None
+    """(spec) -> whether the spec has the effect's physics."""
+    strip: typing.Callable = None
+
+    @property
+    def text(self) -> str:
+        return f"{self.subject} removed ({self.change})"
+
+    @property
+    def claim(self) -> str:
+        """The finding when the removal is accepted."""
+        return f"{self.subject} is not supported by the data"
+
+    @property
+    def name(self) -> str:
+        return REMOVED + self.effect
+
+    def applies(self, rung: Rung, ctx: Context) -> bool:
+        """Only documented physics is removed: not an effect the diagnosis added, nor one
+        taken out already."""
+        return self.effect not in rung.effects and self.name not in rung.effects and bool(self.present(rung.spec))
+
+    def remove(self, rung: Rung, ctx: Context) -> Rung:
+        spec = copy.deepcopy(rung.spec)
+        self.strip(spec)
+        keep = [i for i, p in enumerate(rung.params) if not _matches(p.name, self.drops)]
+        return Rung(spec, [rung.params[i] for i in keep], rung.values[keep], rung.effects + (self.name,), self.text)
+
+
+def friction_level(f) -> float:
+    """Size of a friction law's documented force terms (0: none or frictionless)."""
+    if f is None or f.model.strip().lower() == "none":
+        return 0.0
+    return abs(f.friction_force_N) + abs(f.u_d0_m) + abs(f.slope_N_per_m) + abs(f.r_d0)
+
+
+def has_friction(spec) -> bool:
+    """The spec has friction: a lumped law, a pendulum μ > 0 or a slider with a force."""
+    iso = spec.isolation
+    if iso.lumped is not None:
+        return friction_level(iso.lumped.friction) > 0
+    return any((b.fps is not None and b.fps.mu > 0) or
+               (b.fps is None and b.tfp is None and friction_level(b.friction) > 0) for b in iso.bearings)
+
+
+def _strip_friction(spec):
+    iso = spec.isolation
+    if iso.lumped is not None:
+        iso.lumped.friction = None
+        return
+    for b in iso.bearings:
+        if b.fps is not None:
+            b.fps.mu, b.fps.mu_slow = 0.0, -1.0
+        elif b.tfp is None and b.friction is not None:
+            if b.hysteresis is not None or b.viscous_N_s_per_m:
+                b.friction = None
+            else:  # a bearing with no other law stays, frictionless
+                b.friction = FrictionSpec(model="none", stick_stiffness_N_per_m=b.friction.stick_stiffness_N_per_m)
+
+
+def _has_velocity_dependence(spec) -> bool:
+    iso = spec.isolation
+    if iso.lumped is not None:
+        return iso.lumped.friction is not None and iso.lumped.friction.slow_to_fast != 1.0
+    return any((b.fps is not None and b.fps.mu > 0 and b.fps.mu_slow >= 0) or
+               (b.fps is None and b.friction is not None and b.friction.slow_to_fast != 1.0) for b in iso.bearings)
+
+
+def _strip_velocity_dependence(spec):
+    iso = spec.isolation
+    if iso.lumped is not None:
+        iso.lumped.friction.slow_to_fast = 1.0
+        return
+    for b in iso.bearings:
+        if b.fps is not None:
+            b.fps.mu_slow = -1.0
+        elif b.friction is not None:
+            b.friction.slow_to_fast = 1.0
+
+
+def _thm(h) -> bool:
+    return h is not None and h.model.strip().lower() in ("thm", "trilinear")
+
+
+def _has_thm(spec) -> bool:
+    iso = spec.isolation
+    if iso.lumped is not None:
+        return _thm(iso.lumped.hysteresis)
+    return any(_thm(b.hysteresis) for b in iso.bearings)
+
+
+def _strip_thm(spec):
+    iso = spec.isolation
+    hs = [iso.lumped.hysteresis] if iso.lumped is not None else [b.hysteresis for b in iso.bearings]
+    for h in hs:
+        if _thm(h):
+            h.model, h.u_B_m, h.k2_N_per_m, h.f2_Hz = "BHM", 0.0, 0.0, 0.0
+
+
+def _strip_ldm(spec):
+    for b in spec.isolation.bearings:
+        if b.fps is not None:
+            b.fps.model = "SDM"
+
+
+def _strip_eccentricity(spec):
+    spec.isolation.lumped.eccentricity_m = [0.0, 0.0]
+
+
+def _strip_flexibility(spec):
+    spec.superstructure.model = "rigid"
+
+
+REMOVALS = {
+    "coulomb_friction": Removal("coulomb_friction", "the documented friction", "friction → none",
+                                "u_d0|mu|mu_slow|slow_to_fast|v_ref|friction_scale*|F_slider*",
+                                has_friction, _strip_friction),
+    "velocity_dependent_friction": Removal("velocity_dependent_friction",
+                                           "the documented velocity dependence of friction", "μ(v) → Coulomb",
+                                           "mu_slow|slow_to_fast|v_ref", _has_velocity_dependence,
+                                           _strip_velocity_dependence),
+    "trilinear_hysteresis": Removal("trilinear_hysteresis", "the documented trilinear hysteresis", "THM → BHM",
+                                    "k2_scale*|f2|k2|u_B*|k2_ratio*", _has_thm, _strip_thm),
+    "large_deformation": Removal("large_deformation", "the documented large-deformation kinematics", "LDM → SDM",
+                                 "", lambda s: any(b.fps is not None and b.fps.model.upper() == "LDM"
+                                                   for b in s.isolation.bearings), _strip_ldm),
+    "torsion": Removal("torsion", "the documented eccentricity", "eccentricity → 0", "e_*|rho",
+                       lambda s: s.isolation.lumped is not None and any(s.isolation.lumped.eccentricity_m),
+                       _strip_eccentricity),
+    "superstructure_flexibility": Removal("superstructure_flexibility",
+                                          "the documented superstructure flexibility", "flexible → rigid",
+                                          "lambda_k|lambda_c", lambda s: s.superstructure.model == "flexible" and
+                                          len(s.floors) > 1, _strip_flexibility),
+}
+"""Documented effect -> its Removal (tried by a diagnosis from the documented baseline)."""

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drakeiso.identify.params import TEST_U0_PATH, IdentifyOptions, get_path, set_path
+from drakeiso.identify.params import IdentifyOptions, apply_paths  # noqa: F401 (apply_paths: drakeiso.diagnose.core, ladder)
 from drakeiso.identify.stage1 import DiagramProblem
 from drakeiso.io.model_file import SensorSpec, model_from_spec
 from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
@@ -79,26 +79,6 @@ class Rung:
                     self.effects + (effect,), description)
 
 
-def apply_paths(spec, params, values):
-    """Write parameter values into a model spec.  A path may tie several fields
-    (``a;b``); a leading ``+`` makes the value an offset added to each field's current value
-    (e.g. an eccentricity added to every bearing's position), a leading ``*`` a factor
-    multiplying it (e.g. one friction scale for sliders of different documented forces).
-    Offsets are read from the untouched original; factors from the spec as updated so far,
-    so two factors on one field compound (a stiffness scale times a k2/k1 ratio)."""
-    base, spec = spec, copy.deepcopy(spec)  # offsets are read from the untouched original
-    for p, v in zip(params, values):
-        if p.path == TEST_U0_PATH or p.path.startswith(ORIENTATION):
-            continue
-        op = p.path[0] if p.path[0] in "+*" else ""
-        for path in p.path.lstrip("+*").split(";"):
-            if op == "*":
-                set_path(spec, path, float(get_path(spec, path)) * float(v))
-            else:
-                set_path(spec, path, float(v) + (float(get_path(base, path)) if op else 0.0))
-    return spec
-
-
 def perpendicular_sensors(spec):
     """The spec with a hidden shadow sensor for every horizontal channel (direction +90°)."""
     spec = copy.deepcopy(spec)
@@ -114,10 +94,21 @@ def perpendicular_sensors(spec):
 DIAGNOSIS_SCHEME = "rk3"
 """Integrator of the diagnosis's fits (IdentifyOptions.scheme): fixed-step RK3 at the rung's
 step, the configuration the hidden-effect suite (tests/test_diagnose.py) is validated with.
-With the Newmark scheme instead, the velocity-dependent-friction case identified v_ref
-46–59 % off (limit 35 %) although the scheme itself agrees with scipy's RK45 to 1e-5 on that
-law: the objective is flat along v_ref, and which point of the valley a fit reaches depends on
-the integrator.  Identification (drakeiso identify) uses the Newmark scheme."""
+With the Newmark scheme (``auto``) the velocity-dependent-friction case (Solarino, seed 16)
+ends its μ(v) fit at v_ref 0.118 m/s against the truth's 0.0737 m/s (59 %, limit 35 %), also
+on data made by Newmark at 0.1 ms (within 3e-6 of scipy's RK45 at rtol 1e-10 on the
+diagnosis's scale, where the error-controlled RK3 truth is 1.4–1.6e-3 off).  The objective
+is not flat there: its cost ½Σr² (dimensionless) is 2.41 at the true parameters, the noise
+level (½·N·σ² = 2.54), against 8.51 where the fit ends; Levenberg–Marquardt creeps along a
+curved valley (2–8 % lower cost per iteration, 4.1 after 18 more iterations), so the point
+its iteration budget (DiagnoseOptions.max_iter) reaches depends on the integrator's path
+(the RK3 fits on the Newmark-made data end at u_d0 25 % off, limit 20 %).
+Identification (drakeiso identify) uses the Newmark scheme."""
+FPS_DIAGNOSIS_SCHEME = "auto"
+"""Integrator of the fits of rungs whose model has FPS bearings: the Newmark scheme where it
+steps the model (drakeiso.fps_newmark: every bearing an FPS), else fixed-step RK3.  The
+large-deformation case of tests/test_diagnose.py (FPS block) passes with it in 245–312 s on
+the 2-core machine shared at load average 12–13, against 921 s with fixed-step RK3."""
 
 
 class FitProblem(DiagramProblem):
@@ -127,7 +118,8 @@ class FitProblem(DiagramProblem):
         spec = perpendicular_sensors(rung.spec)
         model = model_from_spec(spec, Path(model_path))
         self._shadowed = {s.name for s in model.sensors if s.name.endswith(SHADOW)}
-        self._setup(Path(model_path), spec, model, dataset, rung.params, IdentifyOptions(step_s=step_s, scheme=DIAGNOSIS_SCHEME))
+        scheme = FPS_DIAGNOSIS_SCHEME if any(b.fps is not None for b in model.bearings) else DIAGNOSIS_SCHEME
+        self._setup(Path(model_path), spec, model, dataset, rung.params, IdentifyOptions(step_s=step_s, scheme=scheme))
 
     def _channels(self, test):
         real = [c for c in test.channel_names if c in set(self.model.sensor_names())]

@@ -97,7 +97,12 @@ def write_report(diag, out_dir, title: str = "", plots: bool = True) -> Path:
     acc = [x for x in diag.findings if x.accepted]
     L = [f"# Diagnosis{': ' + title if title else ''}", "", diag.answer, ""]
     res = f.get("residual") or {}
-    if acc:
+    documented = b.get("kind") == "documented"
+    if acc and acc[0].kind == "removal":
+        L.append(f"**Principal finding: `{acc[0].effect}`** — {acc[0].evidence}: with {acc[0].extension} the "
+                 f"held-out NRMSE goes from {acc[0].nrmse_before:.4f} to {acc[0].nrmse_after:.4f} "
+                 f"(gain {100 * acc[0].gain:+.1f} %), accepted by the removal rule.")
+    elif acc:
         L.append(f"**Principal finding: `{acc[0].effect}`** — {acc[0].evidence}. Adding *{acc[0].extension}* "
                  f"lowers the held-out NRMSE from {acc[0].nrmse_before:.4f} to {acc[0].nrmse_after:.4f} "
                  f"(gain {100 * acc[0].gain:.1f} %).")
@@ -107,14 +112,18 @@ def write_report(diag, out_dir, title: str = "", plots: bool = True) -> Path:
                 f"`{x.effect}` (gain {100 * x.gain:.1f} %)" for x in acc[1:]) + ".")
     elif f.get("explained", False):
         L.append("**No accepted finding (effect `none`)**: no extension of the baseline improves the fit of "
-                 "held-out tests significantly against the noise level; the baseline explains the data.")
+                 "held-out tests significantly against the noise level"
+                 + (" and the data support every documented effect" if documented else "")
+                 + "; the baseline explains the data.")
     else:
         L.append("**No accepted finding**: no extension of the baseline improves the fit of held-out tests "
-                 "significantly against the noise level.")
+                 "significantly against the noise level"
+                 + (" and no documented effect is contradicted" if documented else "") + ".")
     if res and not res["explained"]:
         L += ["", f"**Outcome `unexplained`**: the final model does not explain the data: {res['text']}. "
               "The residual per channel is tabulated below."]
-    L += ["", f"Baseline: {b['model']} — NRMSE {b['nrmse']:.4f}"
+    kind = {"documented": "the model as documented, calibrated", "stripped": "the stripped model"}.get(b.get("kind"), "")
+    L += ["", f"Baseline ({kind}): {b['model']} — NRMSE {b['nrmse']:.4f}" if kind else f"Baseline: {b['model']} — NRMSE {b['nrmse']:.4f}"
           + (f" (held out {b['held_out_nrmse']:.4f})" if b.get("held_out_nrmse") is not None else "") + ".",
           f"Final: {f['model']} — NRMSE {f['nrmse']:.4f}"
           + (f" (held out {f['held_out_nrmse']:.4f})" if f.get("held_out_nrmse") is not None else "") + ".",
@@ -162,8 +171,10 @@ def write_report(diag, out_dir, title: str = "", plots: bool = True) -> Path:
     L += ["## 3. What was added, and how much better", "",
           "Each candidate was fitted; its gain is measured on tests not used for fitting (leave-one-test-out), "
           "z is the significance of the held-out improvement against the noise (block test), ΔBIC the change "
-          "of the information criterion.", "",
-          "| effect | extension | held-out NRMSE before | after | gain | z | ΔBIC | accepted |",
+          "of the information criterion."
+          + (f" Removals (`unsupported:<effect>`, a documented effect taken out) follow the removal rule: "
+             f"{diag.to_dict()['removal_rule']}." if documented else ""), "",
+          "| effect | extension or removal | held-out NRMSE before | after | gain | z | ΔBIC | accepted |",
           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for x in diag.findings:
         L.append(f"| {x.effect} | {x.extension} | {x.nrmse_before:.4f} | {x.nrmse_after:.4f} | {100 * x.gain:+.1f} % "

@@ -97,33 +97,57 @@ class Objective:
     """Filtered, weighted, variance-normalised squared error of predictions against data."""
 
     def __init__(self, measured: dict, fs_hz: float, channel_names: dict, lowpass_hz=0.0, skip_s=0.0,
-                 weights=None, rest_before_s=0.0):
+                 weights=None, rest_before_s=0.0, held=None, release_midpoint=True):
+        """``held``: optional {test: (n_pre, n_channels)} measured samples before each
+        record's start (a release test's hold, m/s²), which the measured signal's low-pass
+        sees in its ``rest_before_s`` lead instead of zeros (:meth:`_filter`).
+        ``release_midpoint``: with a lead, a prediction's first sample is read as the
+        midpoint of the step from rest (IdentifyOptions.release_sample)."""
         self.fs, self.fc = fs_hz, lowpass_hz
         self.start = int(round(skip_s * fs_hz))
         self.lead = int(round(rest_before_s * fs_hz)) if lowpass_hz > 0 else 0
+        self.midpoint = bool(release_midpoint) and self.lead > 0
         self.raw = {k: np.asarray(v, float) for k, v in measured.items()}
-        self.meas = {k: self._filter(v)[self.start:] for k, v in self.raw.items()}
+        self.held = {k: self._lead_block(np.asarray(v, float), self.raw[k].shape[1:])
+                     for k, v in (held or {}).items() if k in self.raw and v is not None and len(v)}
+        self.meas = {k: self._filter(v, self.held.get(k))[self.start:] for k, v in self.raw.items()}
         self.names = channel_names
         w = weights or {}
         self.w = {k: np.array([w.get(c, 1.0) for c in channel_names[k]]) for k in measured}
         self.var = {k: np.maximum(np.var(m, axis=0), 1e-30) for k, m in self.meas.items()}
 
-    def _filter(self, y: np.ndarray) -> np.ndarray:
-        """The low-pass of ``y`` (n, ...) with ``lead`` samples of rest (zeros) before it,
-        cut back to its n samples (IdentifyOptions.rest_before_s): a linear map of y."""
+    def _lead_block(self, held: np.ndarray, shape) -> np.ndarray:
+        """The last ``lead`` held samples, the earliest one repeated before them if the hold
+        is shorter."""
+        held = held.reshape((-1,) + tuple(shape))[-self.lead:] if self.lead else held[:0]
+        if 0 < len(held) < self.lead:
+            held = np.concatenate([np.repeat(held[:1], self.lead - len(held), 0), held], axis=0)
+        return held
+
+    def _filter(self, y: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
+        """The low-pass of ``y`` (n, ...) with ``lead`` samples before it, cut back to its n
+        samples (IdentifyOptions.rest_before_s): rest (zeros), which is what a simulation
+        starting at the release holds, or the record's own ``held`` samples (its hold before
+        the release), so that the measured step at the release is filtered whole, as the
+        recorder's own filter left it.  Linear in y."""
         if self.lead <= 0:
             return lowpass(y, self.fs, self.fc)
         y = np.asarray(y, float)
-        padded = np.concatenate([np.zeros((self.lead,) + y.shape[1:]), y], axis=0)
-        return lowpass(padded, self.fs, self.fc)[self.lead:]
+        pad = held if held is not None else np.zeros((self.lead,) + y.shape[1:])
+        return lowpass(np.concatenate([pad, y], axis=0), self.fs, self.fc)[self.lead:]
 
     def _on_record(self, test: str, predicted: np.ndarray) -> np.ndarray:
-        """The prediction cut to the measured record's length; a failed or short run is
-        padded with its last value."""
+        """The prediction cut to the measured record's length (a failed or short run is
+        padded with its last value); with ``midpoint``, its first sample halved: the
+        simulation starts from rest at the release, and an anti-aliased record samples that
+        step at its midpoint (IdentifyOptions.release_sample)."""
         n = len(self.raw[test])
         p = np.asarray(predicted, float)[:n]
         if len(p) < n:
             p = np.vstack([p, np.repeat(p[-1:], n - len(p), 0)])
+        if self.midpoint:
+            p = p.copy()
+            p[0] *= 0.5
         return p
 
     def residuals(self, test: str, predicted: np.ndarray) -> np.ndarray:
@@ -560,8 +584,10 @@ def _weighted_residuals(objective: Objective, predictions: dict) -> np.ndarray:
     return np.concatenate(out)
 
 
-POLISH_DAMPING = Damping(initial=1e-3, factors=(1e-2, 1e-1, 1.0, 1e1, 1e2), reject_factor=1e3)
-"""Damping schedule of :func:`least_squares_polish` (retries: its ``retries`` argument)."""
+POLISH_DAMPING = Damping(initial=1e-3, factors=(1e-2, 1e-1, 1.0, 1e1, 1e2), reject_factor=1e3, give_up=0.0)
+"""Damping schedule of :func:`least_squares_polish` (retries: its ``retries`` argument).  An
+iteration whose retries all fail ends the refinement (give_up 0): the next Jacobian would be
+formed at the same point, i.e. be the same one."""
 
 
 def least_squares_polish(problem, params, x0: np.ndarray, iterations: int, h: float = 1e-3,
@@ -681,8 +707,9 @@ def run_identification(factory, params, opts, out_dir, resume=False, workers=Non
     """Full pipeline: search (checkpointed), polish, standard errors, result.json.
 
     ``factory()`` builds a problem with ``objectives_of(values_list)``, ``predict(values)`` ->
-    {test: (n, nch)} and ``objective`` (an :class:`Objective`), and ``set_fit_window(s)``
-    when ``opts.window_schedule_s`` is used.  With a schedule, CMA-ES runs on its first window
+    {test: (n, nch)}, ``objective`` (an :class:`Objective`), ``set_integrator(step_s,
+    accuracy, newmark_step_s)`` for the refinements, and ``set_fit_window(s)`` when
+    ``opts.window_schedule_s`` is used.  With a schedule, CMA-ES runs on its first window
     and Levenberg–Marquardt refines on each following window and on ``fit_window_s``
     (IdentifyOptions.window_schedule_s); each refined window is checkpointed too.  Returns
     None if stopped early."""
@@ -707,7 +734,7 @@ def run_identification(factory, params, opts, out_dir, resume=False, workers=Non
         if opts.polish_iterations > 0:
             ckpt = out_dir / POLISH_CHECKPOINT
             done = pickle.loads(ckpt.read_bytes()) if resume and ckpt.exists() else []
-            fixed = (opts.polish_step_s or opts.step_s, opts.accuracy)
+            fixed = (opts.polish_step_s or opts.step_s, opts.accuracy, opts.newmark_step_s)
             stages = [(w, fixed, opts.polish_iterations) for w in (windows or [prob.window_s])]
             if opts.final_accuracy > 0:
                 stages.append((stages[-1][0], (0.0, opts.final_accuracy), min(opts.polish_iterations, FINAL_ITERATIONS)))

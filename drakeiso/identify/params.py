@@ -12,7 +12,27 @@
 ``test.initial_displacement`` for the release amplitude of each test.  ``per_test: true``
 makes one copy of the parameter per test (named ``u0[test5]``).  Values are in the units of
 the field the path names (SI, as the model schema says).
+
+One parameter may set several fields (:func:`apply_paths`, :func:`model_fields`):
+
+- ``a;b``: every path listed (tied values), e.g. one u_y for two bearings;
+- a list selector: ``isolation.bearings[*].hysteresis.u_y_m`` names the field on every
+  bearing that has it (at least one must); ``isolation.bearings[group=G].…`` on every
+  bearing of group G (BearingSpec.group, or the law's default name such as
+  ``hysteresis:THM`` or ``friction``: drakeiso.io.model_file.bearing_groups), each of which
+  must have the field;
+- a leading ``*``: the value is a factor (dimensionless) on each field's documented value,
+  so the ratios between the fields are kept (``*isolation.bearings[*].hysteresis.k0_N_per_m``:
+  one stiffness scale for bearings of different stiffness); its bounds must be > 0;
+- a leading ``+``: the value is an offset added to each field's documented value.
+
+Every path is checked when the spec is loaded (unknown field or group, a field absent on
+a named bearing, a non-number, a factor on a field documented as 0, a factor with
+lower <= 0): one-line InputErrors naming the spec file and ``parameters[i].path``.  The
+default starting value is the field's documented value (the first field's, for tied
+fields), 1 for a factor and 0 for an offset.
 """
+import copy
 import dataclasses as dc
 import math
 import re
@@ -82,17 +102,28 @@ class IdentifyOptions:
     With a rigid-superstructure model on real data, a cut-off below the first
     superstructure frequency keeps the post-release burst out of the fit."""
     skip_s: float = 0.0
-    rest_before_s: float = 0.0
-    """Rest (zero acceleration), s, put before the measured and the simulated records
-    before the low-pass (``lowpass_hz``) and cut off after it (0: none; scipy's odd
-    extension of the record then applies at its start).  A released building was held
-    still: its acceleration steps at the release from 0 to the release force over the mass.
-    The low-pass then sees that step in both signals instead of extending the first sample,
-    which an anti-alias filter of the recorder has smoothed (a zero-phase one takes about
-    half the step there, measured on OpenSees-made records at 80 Hz / 200 Hz); with the odd
-    extension that one sample set the low-passed start (J at the truth 0.08 on clean
-    OpenSees-made data, nearly all of it there)."""
     """Seconds after the release left out of the objective."""
+    rest_before_s: float = 0.0
+    """Rest, s, put before the measured and the simulated records before the low-pass
+    (``lowpass_hz``) and cut off after it (0: none; scipy's odd extension of the record then
+    applies at its start).  A released building was held still: its acceleration steps at
+    the release from 0 to the release force over the mass.  The low-pass then sees that step
+    in both signals instead of extending the first sample.  The simulation is at rest there
+    (zeros); the measured record gets its own samples from before the release where the
+    dataset has them (a manifest's ``release_time_s``: TestData.pre_release_m_s2), zeros
+    otherwise.  With the odd extension, the one smoothed sample at the release set the
+    low-passed start (J at the truth 0.08 on clean OpenSees-made data, nearly all of it there)."""
+    release_sample: str = "midpoint"
+    """With ``rest_before_s`` > 0, what a record's sample at the release instant holds:
+    ``midpoint``, half the step from rest to the released acceleration, which is what an
+    anti-alias filter of the recorder (every real accelerometer record) makes of a step
+    that falls on a sample (zero-phase: exactly half; OpenSees-made records at 80 Hz / 200 Hz:
+    0.57 of the step on the first sample, the rest in the filter's ringing); the simulated
+    first sample is halved accordingly.  ``instant``: the released value itself, for records
+    sampled without a filter (drakeiso's own ``simulate``).  On five clean OpenSees-made
+    Solarino releases J at the truth was 6.0e-5 with ``instant`` and 4.7e-6 with
+    ``midpoint``: the full first sample puts half a sample of the released force too much
+    impulse into the low-passed start, which biased u_y and the u0 by 0.3 %."""
     fit_window_s: float = 0.0
     """End of the fit window, s after the start of each record (0: the whole record); the
     candidates are simulated up to there only.  A release test of the Solarino building is
@@ -142,10 +173,15 @@ class IdentifyOptions:
     scheme: str = "auto"
     """How the fits integrate when ``step_s`` > 0: ``newmark`` (the fixed-step implicit scheme
     of drakeiso.newmark at ``newmark_step_s``), ``rk3`` (fixed-step RK3 at ``step_s``), or
-    ``auto``: newmark for every model it can step, rk3 otherwise (FPS, TFP, Bouc–Wen)."""
+    ``auto``: newmark for every model it can step, rk3 otherwise (TFP, Bouc–Wen)."""
     newmark_step_s: float = 0.001
     """Step of the Newmark scheme, s (made smaller, if needed, to divide the records' sample
-    interval)."""
+    interval): the Levenberg–Marquardt refinements, the reported objective and standard errors."""
+    newmark_search_step_s: float = 0.0
+    """Step of the Newmark scheme during the CMA-ES search, s (0: ``newmark_step_s``).  The
+    search only has to reach the refinement's basin: on the five-test Solarino stage 1
+    (3 s windows, candidates 5 % off the truth) J at 5 ms differs from J at 1 ms by at most
+    0.23 %, and a batch costs 0.3 of the 1 ms one."""
     final_accuracy: float = 0.0
     """If > 0: after the fixed-step refinement on the final window, a short one (at most
     drakeiso.identify.core.FINAL_ITERATIONS iterations), the reported objective, NRMSE and
@@ -222,6 +258,103 @@ def set_path(obj, path: str, value):
 
 
 TEST_U0_PATH = "test.initial_displacement"
+ORIENTATION_PREFIX = "orientation."
+"""Paths with this prefix are channel corrections of the diagnosis
+(drakeiso.diagnose.problem.ORIENTATION), not model fields: :func:`apply_paths` leaves them out."""
+
+_SELECTOR = re.compile(r"\[(\*|group=([^\]]*))\]")
+
+
+def path_operator(path: str) -> tuple:
+    """(operator, parts) of a parameter path: operator ``*`` (factor), ``+`` (offset) or
+    ``""`` (value), and the ``;``-separated paths after it."""
+    op = path[:1] if path[:1] in ("*", "+") else ""
+    return op, [s.strip() for s in path[len(op):].split(";")]
+
+
+def expand_path(spec, path: str) -> typing.List[str]:
+    """Concrete dotted paths of one path with list selectors (module docstring): each
+    ``[*]`` becomes every index whose item has the rest of the path, each ``[group=G]``
+    every index of a bearing of group G.  ValueError (a one-line reason) if the path or a
+    group does not exist, or a bearing of a named group lacks the field."""
+    from drakeiso.io.model_file import default_bearing_group
+
+    m = _SELECTOR.search(path)
+    if m is None:
+        try:
+            get_path(spec, path)
+        except KeyError as e:
+            raise ValueError(f"{path!r} does not exist in the model (no field {e.args[0]!r})") from None
+        return [path]
+    head, tail = path[: m.start()], path[m.end():]
+    try:
+        items = get_path(spec, head)
+    except KeyError as e:
+        raise ValueError(f"{path!r} does not exist in the model (no field {e.args[0]!r})") from None
+    if not isinstance(items, list):
+        raise ValueError(f"{path!r}: {head!r} is not a list")
+    if m.group(2) is None:  # [*]
+        out, reason = [], f"no item of {head} has {tail.lstrip('.')!r}"
+        for i in range(len(items)):
+            try:
+                out += expand_path(spec, f"{head}[{i}]{tail}")
+            except ValueError as e:
+                reason = str(e)
+        if not out:
+            raise ValueError(f"{path!r}: {reason}")
+        return out
+    group = m.group(2).strip()
+    if not all(hasattr(b, "group") and hasattr(b, "hysteresis") for b in items):
+        raise ValueError(f"{path!r}: only a list of bearings has groups")
+    groups: typing.Dict[str, typing.List[int]] = {}
+    for i, b in enumerate(items):
+        groups.setdefault(b.group.strip() or default_bearing_group(b), []).append(i)
+    if group not in groups:
+        raise ValueError(f"{path!r}: unknown bearing group {group!r} (groups: {', '.join(groups) or 'none'})")
+    out = []
+    for i in groups[group]:
+        try:
+            out += expand_path(spec, f"{head}[{i}]{tail}")
+        except ValueError:
+            raise ValueError(f"{path!r}: bearing {items[i].name or i!r} of group {group!r} has no "
+                             f"{tail.lstrip('.')!r}") from None
+    return out
+
+
+def model_fields(spec, path: str, check: bool = True) -> tuple:
+    """(operator, concrete paths) of a parameter path (module docstring); ValueError with a
+    one-line reason if a field is missing or (``check``) not a number."""
+    op, parts = path_operator(path)
+    out = []
+    for part in parts:
+        if not part:
+            raise ValueError(f"{path!r} has an empty path between ';'")
+        out += expand_path(spec, part) if _SELECTOR.search(part) or check else [part]
+    for f in out if check else ():
+        v = get_path(spec, f)
+        if not isinstance(v, (int, float)) or isinstance(v, bool):
+            raise ValueError(f"{f!r} is not a number in the model")
+    return op, out
+
+
+def apply_paths(spec, params, values):
+    """A copy of the model spec with parameter values written into it (module docstring).
+    A plain path sets each of its fields to the value; ``+`` adds the value to each field's
+    value in the untouched original (e.g. an eccentricity added to every bearing's
+    position); ``*`` multiplies each field's value in the spec as updated so far, so two
+    factors on one field compound (a stiffness scale times a k2/k1 ratio).  Per-test
+    (test.initial_displacement) and orientation (``orientation.``) parameters are left out."""
+    base, spec = spec, copy.deepcopy(spec)
+    for p, v in zip(params, values):
+        if p.path == TEST_U0_PATH or p.path.startswith(ORIENTATION_PREFIX):
+            continue
+        op, fields = model_fields(base, p.path, check=False)
+        for f in fields:
+            if op == "*":
+                set_path(spec, f, float(get_path(spec, f)) * float(v))
+            else:
+                set_path(spec, f, float(v) + (float(get_path(base, f)) if op else 0.0))
+    return spec
 
 
 def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing.Dict[str, float]):
@@ -237,6 +370,9 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
     _check_schedule(path, spec.options)
     if spec.options.channels not in ("sensors", "centre_of_mass"):
         raise InputError(path, "options.channels", f"must be sensors or centre_of_mass, got {spec.options.channels!r}")
+    if spec.options.release_sample not in ("midpoint", "instant"):
+        raise InputError(path, "options.release_sample",
+                         f"must be midpoint or instant, got {spec.options.release_sample!r}")
     if not 0 <= spec.options.polish_tol < 1:
         raise InputError(path, "options.polish_tol", f"must be in [0, 1), got {spec.options.polish_tol}")
     if spec.options.final_accuracy < 0 or (spec.options.final_accuracy > 0 and spec.options.polish_iterations <= 0):
@@ -271,14 +407,20 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
                                      _initial(init, p)))
             continue
         try:
-            current = get_path(model_spec, p.path)
-        except KeyError as e:
-            raise InputError(path, f"{fld}.path", f"{p.path!r} does not exist in the model "
-                             f"(no field {e.args[0]!r})") from None
-        if not isinstance(current, (int, float)) or isinstance(current, bool):
-            raise InputError(path, f"{fld}.path", f"{p.path!r} is not a number in the model")
+            op, fields = model_fields(model_spec, p.path)
+        except ValueError as e:
+            raise InputError(path, f"{fld}.path", str(e)) from None
         if p.per_test:
             raise InputError(path, f"{fld}.per_test", "only test.initial_displacement can be per test")
+        if op == "*":
+            if not p.lower > 0:
+                raise InputError(path, f"{fld}.lower", f"a factor path (leading '*') needs lower > 0, got {p.lower}")
+            zero = [f for f in fields if float(get_path(model_spec, f)) == 0.0]
+            if zero:
+                raise InputError(path, f"{fld}.path", f"a factor cannot move {zero[0]!r}: the model documents it as 0")
+        current = {"*": 1.0, "+": 0.0}.get(op, None)
+        if current is None:
+            current = float(get_path(model_spec, fields[0]))
         init = p.initial if math.isfinite(p.initial) else float(current)
         out.append(Parameter(p.name, p.path, p.lower, p.upper, p.scale == "log", None, _initial(init, p)))
     if spec.options.release_coordinate not in ("displacement", "force"):
@@ -352,6 +494,9 @@ def _check_option_ranges(path, o: IdentifyOptions):
         raise InputError(path, "options.scheme", f"must be auto, newmark or rk3, got {o.scheme!r}")
     if not 0 < o.newmark_step_s <= 0.01:
         raise InputError(path, "options.newmark_step_s", f"must be in (0, 0.01] s, got {o.newmark_step_s}")
+    if not 0 <= o.newmark_search_step_s <= 0.01:
+        raise InputError(path, "options.newmark_search_step_s",
+                         f"must be in [0, 0.01] s (0: newmark_step_s), got {o.newmark_search_step_s}")
     if o.step_s > 1.0 or o.polish_step_s > 1.0:
         raise InputError(path, "options.step_s" if o.step_s > 1.0 else "options.polish_step_s",
                          "an integration step above 1 s cannot resolve an isolated building")

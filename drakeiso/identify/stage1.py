@@ -8,7 +8,6 @@ the initial conditions.  Nothing is rebuilt between evaluations.
 """
 from __future__ import annotations
 
-import copy
 import dataclasses as dc
 import math
 from pathlib import Path
@@ -20,7 +19,7 @@ from drakeiso.diagram import MakeIsolatedBuildingDiagram, bearing_arm_m, bank_sp
 from drakeiso.errors import InputError
 from drakeiso.identify.base_motion import centre_of_mass_map
 from drakeiso.identify.core import Objective
-from drakeiso.identify.params import TEST_U0_PATH, load_spec, set_path
+from drakeiso.identify.params import TEST_U0_PATH, apply_paths, load_spec
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
 from drakeiso.io.model_file import load_model_spec, model_from_spec
 from drakeiso.newmark import NewmarkConfig, newmark_supported
@@ -102,7 +101,7 @@ class DiagramProblem:
         self.mspec, self.model, self.dataset, self.params, self.opts = mspec, model, dataset, params, opts
         o = self.opts
         self._combinations = {}  # test -> centre-of-mass map (options.channels)
-        self.set_integrator(o.step_s, o.accuracy)
+        self.set_integrator(o.step_s, o.accuracy, getattr(o, "newmark_search_step_s", 0.0) or None)
         self.groups = []
         free = [t for t in self.dataset.tests if t.kind != "ground_motion"]
         if free:
@@ -110,16 +109,18 @@ class DiagramProblem:
         self.groups += [[t] for t in self.dataset.tests if t.kind == "ground_motion"]
         self.set_fit_window(o.fit_window_s)
 
-    def set_integrator(self, step_s: float, accuracy: float):
-        """A fixed step when ``step_s`` > 0: the Newmark scheme (options.scheme,
-        options.newmark_step_s) or RK3 at ``step_s`` (s); error-controlled RK3 at ``accuracy``
-        when ``step_s`` is 0 (the batched copies then share the step of the worst one)."""
-        if getattr(self, "_integrator", None) == (step_s, accuracy):
+    def set_integrator(self, step_s: float, accuracy: float, newmark_step_s: float | None = None):
+        """A fixed step when ``step_s`` > 0: the Newmark scheme (options.scheme) at
+        ``newmark_step_s`` (s; None: options.newmark_step_s) or RK3 at ``step_s`` (s);
+        error-controlled RK3 at ``accuracy`` when ``step_s`` is 0 (the batched copies then
+        share the step of the worst one)."""
+        h = newmark_step_s or self.opts.newmark_step_s
+        if getattr(self, "_integrator", None) == (step_s, accuracy, h):
             return self
-        self._integrator = (step_s, accuracy)
+        self._integrator = (step_s, accuracy, h)
         if step_s > 0 and self._use_newmark():
             dt = min(t.dt_s for t in self.dataset.tests)
-            n = max(1, int(np.ceil(dt / self.opts.newmark_step_s - 1e-9)))
+            n = max(1, int(np.ceil(dt / h - 1e-9)))
             self.config = NewmarkConfig(time_step_s=dt / n)
         else:
             self.config = (SimulatorConfig(integration_scheme="runge_kutta3", max_step_size=step_s,
@@ -137,7 +138,7 @@ class DiagramProblem:
         ok = newmark_supported(MakeIsolatedBuildingDiagram(self.model))
         if scheme == "newmark" and not ok:
             raise InputError(self.model_path, "options.scheme",
-                             "newmark cannot step this model (FPS, TFP or Bouc–Wen bearings, or vertical DOFs); "
+                             "newmark cannot step this model (TFP or Bouc–Wen bearings, or FPS with other laws); "
                              "use auto or rk3")
         return ok
 
@@ -152,7 +153,9 @@ class DiagramProblem:
         self.objective = Objective({t.name: self.fit_measured(t)[: self.n_fit[t.name]]
                                     for t in self.dataset.tests}, fs,
                                    {t.name: self.fit_channels(t) for t in self.dataset.tests},
-                                   o.lowpass_hz, o.skip_s, o.weights, getattr(o, "rest_before_s", 0.0))
+                                   o.lowpass_hz, o.skip_s, o.weights, getattr(o, "rest_before_s", 0.0),
+                                   held={t.name: self.fit_held(t) for t in self.dataset.tests},
+                                   release_midpoint=getattr(o, "release_sample", "midpoint") == "midpoint")
         return self
 
     def _combination(self, test):
@@ -174,6 +177,16 @@ class DiagramProblem:
         c = self._combination(test)
         return self._measured(test) if c is None else self._measured(test) @ c[1].T
 
+    def fit_held(self, test):
+        """(n_pre, len(fit_channels)) measured samples before the release (the hold the
+        dataset trimmed off, TestData.pre_release_m_s2), or None."""
+        pre = getattr(test, "pre_release_m_s2", None)
+        if pre is None or not len(pre):
+            return None
+        idx = [test.channel_names.index(c) for c in self._channels(test)]
+        c = self._combination(test)
+        return pre[:, idx] if c is None else pre[:, idx] @ c[1].T
+
     def _channels(self, test):
         known = set(self.model.sensor_names())
         return [c for c in test.channel_names if c in known]
@@ -192,12 +205,9 @@ class DiagramProblem:
         return self._runners[key]
 
     def model_for(self, values):
-        """The resolved BuildingModel for parameter values (shared parameters only)."""
-        spec = copy.deepcopy(self.mspec)
-        for p, v in zip(self.params, values):
-            if p.path != TEST_U0_PATH:
-                set_path(spec, p.path, float(v))
-        return model_from_spec(spec, self.model_path)
+        """The resolved BuildingModel for parameter values (shared parameters only; paths as
+        drakeiso.identify.params.apply_paths)."""
+        return model_from_spec(apply_paths(self.mspec, self.params, values), self.model_path)
 
     def predict_many(self, values_list) -> list:
         """Predictions {test: (n, n_channels)} for each candidate (raises InputError for an

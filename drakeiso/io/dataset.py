@@ -26,7 +26,7 @@ import csv
 import io
 import os
 import re
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Optional
 
@@ -124,6 +124,10 @@ class TestData:
         release_time_s: release: time of the release in ``time_s``, s (0 after
             :func:`load_dataset`, which trims the record before it; a record made in memory
             with a hold before the release carries it to the manifest's ``release_time_s``).
+        pre_release_m_s2: release: the accelerometer samples recorded before the release
+            (the held building), m/s², shape (n_pre, n_channels), that :func:`load_dataset`
+            trimmed off; None when the record starts at the release or keeps its hold.
+            Identification's low-pass sees them before the record (IdentifyOptions.rest_before_s).
     """
 
     __test__ = False  # not a pytest test class
@@ -139,6 +143,7 @@ class TestData:
     ground_channels: dict[str, str] = field(default_factory=dict)
     source: str = ""
     release_time_s: float = 0.0
+    pre_release_m_s2: Optional[np.ndarray] = None
 
     def __post_init__(self) -> None:
         self.time_s = np.asarray(self.time_s, dtype=float).reshape(-1)
@@ -148,6 +153,9 @@ class TestData:
             n, len(self.channel_names))
         if self.direction is not None:
             self.direction = np.asarray(self.direction, dtype=float).reshape(-1)
+        if self.pre_release_m_s2 is not None:
+            self.pre_release_m_s2 = np.asarray(self.pre_release_m_s2, dtype=float).reshape(
+                -1, len(self.channel_names))
         if self.ground_m_s2 is not None:
             self.ground_m_s2 = np.asarray(self.ground_m_s2, dtype=float).reshape(n, 3)
 
@@ -363,12 +371,13 @@ def _load_test(manifest_path: Path, index: int, spec: TestSpec,
     if spec.direction is not None:
         direction = np.asarray(spec.direction, dtype=float)
         direction = direction / np.linalg.norm(direction)
-    release_time_s = 0.0
+    release_time_s, pre_release = 0.0, None
     if spec.release_time_s:
         trimmed = _trim_to_release(manifest_path, where, csv_path, data, float(spec.release_time_s))
         if keep_pre_release:
             release_time_s = float(spec.release_time_s)
         else:
+            pre_release = data[: len(data) - len(trimmed), [index_of[c] for c in channels]]
             data = trimmed
             ground, _ = _ground_matrix(manifest_path, where, spec, csv_path, columns, data)
     return TestData(
@@ -376,7 +385,7 @@ def _load_test(manifest_path: Path, index: int, spec: TestSpec,
         accelerations_m_s2=data[:, [index_of[c] for c in channels]],
         direction=direction, initial_displacement_m=spec.initial_displacement,
         ground_m_s2=ground, ground_channels=dict(spec.ground_channels), source=str(csv_path),
-        release_time_s=release_time_s)
+        release_time_s=release_time_s, pre_release_m_s2=pre_release)
 
 
 def _trim_to_release(manifest_path: Path, where: str, csv_path: Path, data: np.ndarray,
@@ -566,12 +575,15 @@ def write_dataset(path_yaml: str | os.PathLike, dataset: Dataset) -> Path:
 
     CSVs go to ``<manifest stem>/<test name>.csv`` next to the manifest; every file is
     written atomically, the manifest last.  Values are printed with 17 significant digits,
-    so :func:`load_dataset` gives back bit-identical arrays.  Returns the manifest path.
+    so :func:`load_dataset` gives back bit-identical arrays.  A test's trimmed
+    ``pre_release_m_s2`` is written back before the release (``release_time_s``).  Returns
+    the manifest path.
     """
     path_yaml = Path(path_yaml)
     entries: list[dict] = []
     files: set[str] = set()
     for i, test in enumerate(dataset.tests):
+        test = _with_hold(test)
         file = f"{path_yaml.stem}/{_csv_stem(test.name)}.csv"
         if file in files:  # two names that differ only in unsafe characters
             file = file.replace(".csv", f"_{i}.csv")
@@ -581,6 +593,19 @@ def write_dataset(path_yaml: str | os.PathLike, dataset: Dataset) -> Path:
     text = yaml.safe_dump({"name": dataset.name, "tests": entries}, sort_keys=False,
                           default_flow_style=None)
     return atomic_write_text(path_yaml, text)
+
+
+def _with_hold(test: TestData) -> TestData:
+    """``test`` with its trimmed pre-release samples put back before t = 0 (time shifted so
+    the record starts at 0 and ``release_time_s`` is the release); unchanged without them."""
+    pre = test.pre_release_m_s2
+    if pre is None or len(pre) == 0 or test.ground_m_s2 is not None or test.release_time_s:
+        return test
+    dt = 1.0 / test.sample_rate_hz
+    n = len(pre)
+    t = np.concatenate([test.time_s[0] + dt * np.arange(-n, 0), test.time_s]) + n * dt - test.time_s[0]
+    return replace(test, time_s=t, accelerations_m_s2=np.vstack([pre, test.accelerations_m_s2]),
+                   release_time_s=float(t[n]), pre_release_m_s2=None)
 
 
 def check_uniform_sampling(dataset: Dataset, rel_tol: float = 1e-6) -> float:

@@ -19,10 +19,15 @@ options:
   channels: sensors
   lowpass_hz: 2.0
   skip_s: 0.0
-  # 2 s of rest (zero acceleration) before both records ahead of the 2 Hz low-pass: the
-  # recorder's anti-alias filter smooths the step at the release, and with the record's odd
-  # extension that first sample set the low-passed start (IdentifyOptions.rest_before_s).
+  # 2 s before both records ahead of the 2 Hz low-pass: rest in the simulation, the
+  # recorded hold in the data where the manifest has a release_time_s; the recorder's
+  # anti-alias filter smooths the step at the release, and with the record's odd extension
+  # that first sample set the low-passed start (IdentifyOptions.rest_before_s).  The
+  # simulated sample at the release is read as the step's midpoint, as an anti-aliased
+  # record holds it (release_sample: midpoint, the default; use instant for records
+  # sampled without a filter, such as drakeiso's own simulate output).
   rest_before_s: 2.0
+  release_sample: midpoint
   fit_window_s: 10.0
   window_schedule_s: [3.0, 6.0]
   step_s: 0.005
