@@ -83,24 +83,54 @@ def _base_state(q, v, ix, iy, it):
 
 
 @numba.njit(cache=True)
+def _solve_in_place(A, b, n):
+    """b ← A⁻¹·b for the leading n×n block of A (Gaussian elimination with partial pivoting;
+    A is overwritten).  A singular pivot leaves b at inf/nan, which fails the Newton test."""
+    for col in range(n):
+        p = col
+        big = abs(A[col, col])
+        for i in range(col + 1, n):
+            if abs(A[i, col]) > big:
+                big, p = abs(A[i, col]), i
+        if p != col:
+            for jj in range(col, n):
+                A[col, jj], A[p, jj] = A[p, jj], A[col, jj]
+            b[col], b[p] = b[p], b[col]
+        piv = A[col, col]
+        if piv == 0.0:
+            b[:n] = np.nan
+            return
+        for i in range(col + 1, n):
+            f = A[i, col] / piv
+            if f != 0.0:
+                for jj in range(col + 1, n):
+                    A[i, jj] -= f * A[col, jj]
+                b[i] -= f * b[col]
+    for i in range(n - 1, -1, -1):
+        s_ = b[i]
+        for jj in range(i + 1, n):
+            s_ -= A[i, jj] * b[jj]
+        b[i] = s_ / A[i, i]
+
+
+@numba.njit(cache=True)
 def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy, it, e0, e1, bp_of, bp_r,
-               kind, k, uy, F0, kr, rho, vref, cc, zoff, fa, fb, zold, ebank, dacc):
+               kind, k, uy, F0, kr, rho, vref, cc, zoff, fa, fb, zold, ebank, dacc, W, J, Jb):
     """One step h of one copy (DOFs o:o+n of q, v, a; elements e0:e1), in place.  fa, fb (n)
     the external forces at its start and end.  Adds the dissipated energy (J) of each bank
     (element j's bank: ebank[j]) and of the superstructure's damping (last entry) to dacc.
+    W (≥ 9, ≥ n), J (≥ n, ≥ n), Jb (3, 3): scratch (no allocation per step).
     Returns (converged, iterations, input work J)."""
-    q0, v0, a0 = x[o:o + n].copy(), x[nv + o:nv + o + n].copy(), x[2 * nv + o:2 * nv + o + n].copy()
+    q0, v0, a0, qp, vp, a, q, v, r = W[0], W[1], W[2], W[3], W[4], W[5], W[6], W[7], W[8]
+    for i in range(n):
+        q0[i], v0[i], a0[i] = x[o + i], x[nv + o + i], x[2 * nv + o + i]
+        qp[i] = q0[i] + h * v0[i] + h * h * (0.5 - beta) * a0[i]
+        vp[i] = v0[i] + h * (1.0 - gamma) * a0[i]
+        a[i] = a0[i]
     for j in range(e0, e1):
         if zoff[j] >= 0:
             zold[zoff[j]] = x[3 * nv + zoff[j]]
             zold[zoff[j] + 1] = x[3 * nv + zoff[j] + 1]
-    qp = q0 + h * v0 + h * h * (0.5 - beta) * a0
-    vp = v0 + h * (1.0 - gamma) * a0
-    a = a0.copy()
-    q = np.zeros(n)
-    v = np.zeros(n)
-    r = np.zeros(n)
-    J = np.zeros((n, n))
     bh2, gh = beta * h * h, gamma * h
     X = Y = TH = XD = YD = THD = 0.0
     converged = False
@@ -111,7 +141,7 @@ def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy,
             v[i] = vp[i] + gh * a[i]
         X, Y, TH, XD, YD, THD = _base_state(q, v, ix, iy, it)
         tx, ty, tt = 0.0, 0.0, 0.0
-        Jb = np.zeros((3, 3))
+        Jb[:, :] = 0.0
         scale = 0.0
         for j in range(e0, e1):
             b = bp_of[j]
@@ -170,7 +200,9 @@ def _copy_step(x, nv, nz, o, n, h, gamma, beta, tol, max_it, Mb_c, K, D, ix, iy,
             for s_ in range(3):
                 if idx[s_] >= 0:
                     J[idx[p_], idx[s_]] += Jb[p_, s_]
-        a = a - np.linalg.solve(J, r)
+        _solve_in_place(J, r, n)
+        for i in range(n):
+            a[i] -= r[i]
     # energy over the step: slip work, superstructure damping, external work (trapezoid)
     inp = 0.0
     X0, Y0, T0, XD0, YD0, TD0 = _base_state(q0, v0, ix, iy, it)
@@ -222,6 +254,15 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
     D = np.zeros((n, n))
     fa = np.zeros(n)
     fb = np.zeros(n)
+    W = np.empty((9, n))
+    Jw = np.empty((n, n))
+    Jb = np.empty((3, 3))
+    saved_qva = np.empty(3 * n)
+    n_el = 0
+    for c in range(C):
+        n_el = max(n_el, el_start[c + 1] - el_start[c])
+    saved_z = np.empty(2 * n_el)
+    d_c = np.zeros(nb_)
     for c in range(C):
         o = c * n
         K[:, :] = 0.0
@@ -237,10 +278,8 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
         e0, e1 = el_start[c], el_start[c + 1]
         # this copy's q, v, a and plastic displacements at the step start (restored before
         # a retry with substeps; the other copies' entries are not touched)
-        saved_qva = np.empty(3 * n)
         for i in range(n):
             saved_qva[i], saved_qva[n + i], saved_qva[2 * n + i] = x[o + i], x[nv + o + i], x[2 * nv + o + i]
-        saved_z = np.empty(2 * (e1 - e0))
         for j in range(e0, e1):
             if zoff[j] >= 0:
                 saved_z[2 * (j - e0)] = x[3 * nv + zoff[j]]
@@ -255,14 +294,15 @@ def step(x, nv, nz, h, gamma, beta, tol, max_it, Mb, Kc, cond, lam, table4, base
                     if zoff[j] >= 0:
                         x[3 * nv + zoff[j]] = saved_z[2 * (j - e0)]
                         x[3 * nv + zoff[j] + 1] = saved_z[2 * (j - e0) + 1]
-            d_c, i_c, good = np.zeros(nb_), 0.0, True
+            d_c[:] = 0.0
+            i_c, good = 0.0, True
             for s_ in range(n_sub):
                 for i in range(n):
                     fa[i] = fext0[o + i] + (fext1[o + i] - fext0[o + i]) * s_ / n_sub
                     fb[i] = fext0[o + i] + (fext1[o + i] - fext0[o + i]) * (s_ + 1) / n_sub
                 conv, _, di = _copy_step(x, nv, nz, o, n, h / n_sub, gamma, beta, tol, max_it, Mb[c], K, D,
                                          ix, iy, it, e0, e1, bp_of, bp_r, kind, k, uy, F0, kr, rho, vref,
-                                         cc, zoff, fa, fb, zold, ebank, d_c)
+                                         cc, zoff, fa, fb, zold, ebank, d_c, W, Jw, Jb)
                 i_c += di
                 if not conv:
                     good = False

@@ -20,7 +20,8 @@ pipeline (CMA-ES, Levenberg–Marquardt, standard errors) and prints per paramet
 error (%) and |error| / SE, then pass/fail and the wall time.  Acceptance: every
 parameter within 3 % (clean data) or within 3 reported standard errors (noisy data), in
 at least 9 of 10 starts; at most 10 min per run.  ``--quick``: 2 starts, 10 s records.
-Results: ``--work``/results_<config>.json (atomic, after every start).
+Results: ``--work``/results_<config>.json (atomic, after every start); ``--table LABEL ...``
+prints the table of several such files (runs continued with ``--seed0``/``--label``).
 """
 from __future__ import annotations
 
@@ -168,6 +169,21 @@ def print_table(results: list, noise: float) -> None:
           f"wall time per run {min(walls):.0f}..{max(walls):.0f} s (limit 600 s)")
 
 
+def merged_table(work: Path, sensors: str, noise: float, quick: bool, labels) -> int:
+    """Print the table over results_<config><label>.json for each label (runs split over
+    several invocations, e.g. ``--seed0 6 --label _cont``), merged by start index."""
+    merged = {}
+    for label in labels:
+        path = work / f"results_{sensors}_noise{noise:g}{'_quick' if quick else ''}{label}.json"
+        if not path.exists():
+            print(f"error: {path}: no such results file", file=sys.stderr)
+            return 2
+        for r in json.loads(path.read_text())["results"]:
+            merged[r["start_index"]] = r
+    print_table([merged[k] for k in sorted(merged)], noise)
+    return 0
+
+
 def main(argv=None) -> int:
     from drakeiso.io.atomic import atomic_write_json
 
@@ -182,7 +198,13 @@ def main(argv=None) -> int:
                     help="override an option of the spec file (YAML value), e.g. max_evaluations=6000")
     ap.add_argument("--label", default="", help="suffix of the output names")
     ap.add_argument("--work", type=Path, default=REPO / "out" / "bench_stage1_opensees")
+    ap.add_argument("--table", nargs="*", metavar="LABEL", default=None,
+                    help="run nothing: print the table of the configuration's results files with these "
+                         "labels merged by start (a later label's start replaces an earlier one's; "
+                         "no label: the unlabelled file)")
     a = ap.parse_args(argv)
+    if a.table is not None:
+        return merged_table(a.work, a.sensors, a.noise, a.quick, a.table or [""])
     if a.noise not in (0.0, 0.02):
         print(f"warning: --noise {a.noise:g}: the acceptance speaks of 0 and 0.02", file=sys.stderr)
     starts = 2 if a.quick else a.starts

@@ -1,8 +1,8 @@
 """Hidden-effect tests of the diagnosis.
 
 Each case draws (seeded) a building's isolation parameters, release amplitudes and the
-magnitude of one hidden effect, simulates release tests with drakeiso's error-controlled
-integrator (the fits use a fixed step), adds 2 % noise and channel offsets, and runs the
+magnitude of one hidden effect, simulates release tests with drakeiso at a tenth of the
+fits' step (drakeiso.validation.synth.truth_config), adds 2 % noise and channel offsets, and runs the
 diagnosis from the documented model file.  Asserted: the principal accepted finding is
 the hidden effect (none: no accepted finding), its held-out gain is positive, and the
 extended model's parameters are near the truth.  Two buildings (Solarino, frame3) so
@@ -56,9 +56,10 @@ def check_params(case, diag, tol):
         assert err <= t, f"{name}: identified {got:.5g}, truth {true:.5g} (error {err:.3f} > {t})"
 
 
-# Measured in the fast configuration (see the README): every effect is found with the right
-# parameters in the default suite (μ(v): ρ 0.2593 vs 0.2543, v_ref −10 %, u_d0 −11 % since
-# its starts keep the mean friction, ladder.Extension.keep_mean; before, 0.73 vs 0.25).
+# Measured in the fast configuration (docs/diagnosis.md): every effect is found with the right
+# parameters in the default suite (μ(v): ρ 0.2535 vs 0.2543, v_ref −7 %, u_d0 −3 %; its starts
+# keep the mean friction, ladder.Extension.keep_mean, and its search runs 40 generations,
+# ladder.VELOCITY_SEARCH_GENERATIONS).
 # An effect whose case becomes unreliable goes here with a pytest mark and the reason.
 SLOW_OR_FAILING = {}
 CASES = [pytest.param(e, marks=[pytest.mark.slow] + ([SLOW_OR_FAILING[e]] if SLOW_OR_FAILING[e].name == "xfail" else []))

@@ -166,25 +166,30 @@ def test_pool_worker_exits_with_its_parent(tmp_path):
 def test_truth_runs_resolve_a_flexible_buildings_small_channels():
     """The hidden-effect data must be the truth's response, not its integration error: on
     the five-test benchmark's flexible draw (release 1, 4 s) every channel of the truth run
-    (synth.truth_config) is within 10 % of the 2 % noise of scipy's RK45 at rtol 1e-8
-    (drakeiso.validation.peers.scipy_release, an independent integration of the continuous
-    equations; within 4e-5 of the Newmark scheme at 0.1 ms on every channel).  With a 5 ms
-    step cap the base's y channels are 15 % of their scale off (0.31 over 10 s)."""
+    (synth.truth_config: Newmark at 0.1 ms for this model) and of the error-controlled RK3
+    truth of the models Newmark cannot step (synth.rk3_truth_config) is within 10 % of the
+    2 % noise of scipy's RK45 at rtol 1e-8 (drakeiso.validation.peers.scipy_release, an
+    independent integration of the continuous equations).  With a 5 ms step cap the RK3
+    truth's base y channels are 15 % of their scale off (0.31 over 10 s)."""
     from drakeiso.validation.peers import scipy_release
-    from drakeiso.validation.synth import BUILDINGS, truth_config
+    from drakeiso.validation.synth import BUILDINGS, rk3_truth_config, truth_config
     from drakeiso.diagnose.problem import perpendicular_sensors
     from drakeiso.io.model_file import model_from_spec
+    from drakeiso.newmark import NewmarkConfig
     from drakeiso.simulate import Excitation, simulate
     case = draw_case("solarino", ["superstructure_flexibility"], 31, n_tests=5, duration_s=4.0)
     model = model_from_spec(perpendicular_sensors(case.truth), BUILDINGS["solarino"])
+    assert isinstance(truth_config(model, 0.01), NewmarkConfig)
     real = [i for i, n in enumerate(model.sensor_names()) if "~" not in n]
     ref = scipy_release(model, case.u0_m[0], 4.0, 0.01, direction=case.direction).sensor_accelerations_m_s2[:, real]
-    truth = simulate(model, Excitation.release(case.u0_m[0], case.direction), 4.0, output_dt_s=0.01,
-                     config=truth_config(model)).sensor_accelerations_m_s2[:, real]
     sd = ref.std(axis=0)
     scale = np.maximum(sd, 0.1 * sd.max())  # the diagnosis's normalisation (problem.Residuals)
-    err = np.sqrt(np.mean((truth - ref) ** 2, axis=0)) / scale
-    assert err.max() < 0.1 * case.noise, dict(zip([model.sensor_names()[i] for i in real], err.round(5)))
+    for config in (truth_config(model, 0.01), rk3_truth_config(model)):
+        run = simulate(model, Excitation.release(case.u0_m[0], case.direction), 4.0, output_dt_s=0.01,
+                       config=config).sensor_accelerations_m_s2[:, real]
+        err = np.sqrt(np.mean((run - ref) ** 2, axis=0)) / scale
+        assert err.max() < 0.1 * case.noise, (type(config).__name__,
+                                             dict(zip([model.sensor_names()[i] for i in real], err.round(5))))
 
 
 def test_evidence_sentences_are_well_formed(small_fitter):
@@ -202,3 +207,43 @@ def test_evidence_sentences_are_well_formed(small_fitter):
         assert 0.0 <= e.score <= 1.0, e
         assert e.text and "; ;" not in e.text and ";;" not in e.text and "\n" not in e.text, e.text
     assert feats["dominant_frequency_hz"] > 0
+
+
+def test_fitter_reads_a_recorded_hold_on_its_measured_channels(small_fitter):
+    """A dataset whose tests carry the hold before the release (TestData.pre_release_m_s2,
+    e.g. from the OpenSees generator's release_time_s): the diagnosis's problem has
+    perpendicular shadow sensors with no record, and its hold is the recorded columns of
+    the measured channels alone, sample for sample."""
+    import dataclasses as dc
+    _, _, rung, (model, ds) = small_fitter
+    rng = np.random.default_rng(4)
+    tests = [dc.replace(t, pre_release_m_s2=rng.standard_normal((7, len(t.channel_names)))) for t in ds.tests]
+    f = Fitter(rung, model, dc.replace(ds, tests=tests), 0.005)
+    for t in tests:
+        held = f.problem.fit_held(t)
+        measured = f.problem.fit_measured(t)
+        assert held.shape == (7, measured.shape[1])
+        cols = [t.channel_names.index(c) for c in f.problem.fit_channels(t) if not c.endswith("~perp")]
+        assert np.array_equal(held, t.pre_release_m_s2[:, cols])
+        assert np.array_equal(measured, t.accelerations_m_s2[:, cols])
+
+
+def test_a_channel_without_noise_is_floored_at_the_arrays_noise():
+    """A channel that carries no noise of its own (its record exactly smooth) gets the noise
+    floor problem.NOISE_FLOOR × the median of the test's channels, not its own ~0: its
+    residual cannot read as an excess of 1e25 over the noise."""
+    import dataclasses as dc
+    from drakeiso.diagnose.problem import NOISE_FLOOR, Residuals
+    rng = np.random.default_rng(2)
+    t = np.arange(0, 10, 0.01)
+    y = np.column_stack([np.sin(2 * np.pi * 0.5 * t) + 0.02 * rng.standard_normal(t.size),
+                         np.cos(2 * np.pi * 0.5 * t) + 0.03 * rng.standard_normal(t.size),
+                         1e-6 * np.sin(2 * np.pi * 0.5 * t)])
+    test = dc.make_dataclass("T", ["name", "channel_names", "accelerations_m_s2"])("a", ["c1", "c2", "c3"], y)
+    ds = dc.make_dataclass("D", ["tests"])([test])
+    res = Residuals(ds, {"a": ["c1", "c2", "c3"]}, set())
+    raw = noise_sigma(y)
+    sigma = res.sigma["a"] * res.scale["a"]
+    assert raw[2] < 1e-6 * raw[0]
+    assert sigma[:2] == pytest.approx(raw[:2], rel=1e-12)
+    assert sigma[2] == pytest.approx(NOISE_FLOOR * np.median(raw), rel=1e-12)

@@ -73,13 +73,15 @@ class DiagnoseOptions:
     """Settings of a diagnosis (units in the names)."""
 
     step_s: float = 0.005
-    """Fixed RK3 step of the fits, s (lowered per rung to 1.5/ω_max of its stiffest mode)."""
+    """Fixed RK3 step of the fits the Newmark scheme cannot step, s (lowered per rung to
+    1.5/ω_max of its stiffest mode; drakeiso.diagnose.problem.DIAGNOSIS_SCHEME)."""
     max_candidates: int = 3
     always_fit_score: float = 0.5
     max_rounds: int = 3
     max_iter: int = 6
     search_generations: int = 10
-    """CMA-ES generations (population 8) before LM when fitting a candidate extension."""
+    """CMA-ES generations (population 8) before LM when fitting a candidate extension (an
+    extension may ask for more: ladder.Extension.search)."""
     min_gain: float = 0.03
     """Smallest held-out relative NRMSE gain of an accepted finding (-)."""
     z_min: float = 3.0
@@ -183,7 +185,7 @@ class Diagnosis:
 
 
 def _rung_step(rung, model_path, step_s, starts=None):
-    """Fixed step keeping the explicit RK3 stable for the rung's stiffest dynamics: for a
+    """Fixed step of the rungs fitted on RK3 (problem.DIAGNOSIS_SCHEME), keeping it stable for the rung's stiffest dynamics: for a
     flexible superstructure STEP_MARGIN × the exact RK3 limit of its damped eigenvalues
     (drakeiso.modal.rk3_stable_step_s; the overdamped top modes' real eigenvalues reach
     ~2× the undamped top frequency), at the most demanding starting vector; for FPS
@@ -508,7 +510,7 @@ class Diagnoser:
             if p.name in self.nominal:
                 nominal[i] = self.nominal[p.name]
         f_c, fit_c = self._fit(r_c, starts=ext.starts(r_c, [r_c.values, nominal], ctx),
-                               search=self.o.search_generations, polish=ext.polish, groups=2)
+                               search=max(self.o.search_generations, ext.search), polish=ext.polish, groups=2)
         gain_in = 1.0 - fit_c.nrmse / max(cur.fit.nrmse, 1e-300)
         screened = gain_in >= self.o.min_gain and _noise_z(cur.fit.residuals, fit_c.residuals,
                                                            f_c.res.sigma) >= self.o.z_min

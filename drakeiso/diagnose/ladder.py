@@ -393,6 +393,10 @@ class Extension:
     """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
     for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
     idle, i.e. the old optimum."""
+    search: int = 0
+    """CMA-ES generations before LM when at least DiagnoseOptions.search_generations: for
+    an objective whose valley LM only creeps along (μ(v), see the velocity-dependent entry
+    of EXTENSIONS)."""
     keep_mean: str = ""
     """Friction level (parameter name pattern, e.g. ``u_d0|mu``) rescaled with the scanned
     slow-to-fast ratio ρ to level·2/(1 + ρ), so that the friction averaged over a velocity
@@ -670,6 +674,15 @@ def _extend_velocity_dependent_friction(ext, rung, ctx, hint):
     return rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
 
 
+VELOCITY_SEARCH_GENERATIONS = 40
+"""CMA-ES generations (population 8) of a μ(v) fit.  Its objective has a curved valley in
+the rubber law, the friction level, ρ and v_ref.  Measured on the velocity-dependent case
+of tests/test_diagnose.py (Solarino, two 6 s releases, Newmark fits), in ½Σr²
+(dimensionless) against 2.41 at the true parameters: after 10 generations the search is at
+21 and Levenberg–Marquardt ends at 8.5 after 6 iterations (4.0 after 25: it creeps along the
+valley, v_ref 96 % off); after 40 it is at 9.0 and LM ends at the truth (v_ref −7 %,
+ρ −0.3 %, u_d0 −3 %, the residual 0.96× the noise power)."""
+
 FRICTION_LEVELS = "u_d0|mu|friction_scale*|F_slider*"
 """Names of the coordinates that set a friction level (Extension.keep_mean)."""
 
@@ -800,7 +813,7 @@ EXTENSIONS = {
     "velocity_dependent_friction": Extension("velocity_dependent_friction",
                                              "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
                                              scan=("slow_to_fast|mu_slow", (0.5, 1.0, 1.4)),
-                                             keep_mean=FRICTION_LEVELS,
+                                             keep_mean=FRICTION_LEVELS, search=VELOCITY_SEARCH_GENERATIONS,
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",

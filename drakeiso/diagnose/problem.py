@@ -38,6 +38,7 @@ from drakeiso.identify.params import IdentifyOptions, apply_paths  # noqa: F401 
 from drakeiso.identify.stage1 import DiagramProblem
 from drakeiso.io.model_file import SensorSpec, model_from_spec
 from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
+from drakeiso.newmark import NewmarkConfig
 from drakeiso.optimize import (NUMERICAL_FAILURES, CMAOptions, Damping, Point, WorkerPool, cma_minimise,
                                levenberg_marquardt)
 
@@ -91,19 +92,16 @@ def perpendicular_sensors(spec):
     return spec
 
 
-DIAGNOSIS_SCHEME = "rk3"
-"""Integrator of the diagnosis's fits (IdentifyOptions.scheme): fixed-step RK3 at the rung's
-step, the configuration the hidden-effect suite (tests/test_diagnose.py) is validated with.
-With the Newmark scheme (``auto``) the velocity-dependent-friction case (Solarino, seed 16)
-ends its μ(v) fit at v_ref 0.118 m/s against the truth's 0.0737 m/s (59 %, limit 35 %), also
-on data made by Newmark at 0.1 ms (within 3e-6 of scipy's RK45 at rtol 1e-10 on the
-diagnosis's scale, where the error-controlled RK3 truth is 1.4–1.6e-3 off).  The objective
-is not flat there: its cost ½Σr² (dimensionless) is 2.41 at the true parameters, the noise
-level (½·N·σ² = 2.54), against 8.51 where the fit ends; Levenberg–Marquardt creeps along a
-curved valley (2–8 % lower cost per iteration, 4.1 after 18 more iterations), so the point
-its iteration budget (DiagnoseOptions.max_iter) reaches depends on the integrator's path
-(the RK3 fits on the Newmark-made data end at u_d0 25 % off, limit 20 %).
-Identification (drakeiso identify) uses the Newmark scheme."""
+DIAGNOSIS_SCHEME = "auto"
+"""Integrator of the diagnosis's fits (IdentifyOptions.scheme): ``auto``, the fixed-step
+implicit Newmark scheme (drakeiso.newmark at IdentifyOptions.newmark_step_s, 1 ms, made to
+divide the sample interval) for every rung it steps, fixed-step RK3 at the rung's step for
+the others (TFP, Bouc–Wen bearings).  The hidden-effect data are made at a tenth of that
+step (drakeiso.validation.synth.truth_config).  It is unconditionally stable, so a flexible
+candidate needs no step below 1.5/ω_max (the RK3 fits' limit); the hidden-effect cases of
+tests/test_diagnose.py ran 4–15× faster than on RK3 fits (flexibility 81 s against 1000 s,
+none 26 s against 401 s, both under load).  Identification (drakeiso identify) uses the
+same scheme."""
 FPS_DIAGNOSIS_SCHEME = "auto"
 """Integrator of the fits of rungs whose model has FPS bearings: the Newmark scheme where it
 steps the model (drakeiso.fps_newmark: every bearing an FPS), else fixed-step RK3.  The
@@ -125,12 +123,9 @@ class FitProblem(DiagramProblem):
         real = [c for c in test.channel_names if c in set(self.model.sensor_names())]
         return real + [c + SHADOW for c in real if c + SHADOW in self._shadowed]
 
-    def _measured(self, test):
-        real = [c for c in test.channel_names if c in set(self.model.sensor_names())]
-        return test.accelerations_m_s2[:, [test.channel_names.index(c) for c in real]]
-
-    def model_for(self, values):
-        return model_from_spec(apply_paths(self.mspec, self.params, values), self.model_path)
+    def _measured_columns(self, test) -> list:
+        """The measured channels only: a shadow (perpendicular) sensor has no record."""
+        return [test.channel_names.index(c) for c in self._channels(test) if not c.endswith(SHADOW)]
 
 
 class Residuals:
@@ -151,7 +146,8 @@ class Residuals:
             # a channel that hardly moves (e.g. transverse to the release) is normalised by a
             # floor of 10 % of the test's liveliest channel, not by its own (noise) level
             self.scale[t.name] = np.maximum(sd, 0.1 * np.max(sd) + 1e-12)
-            self.sigma[t.name] = noise_sigma(y) / self.scale[t.name]
+            sig = noise_sigma(y)
+            self.sigma[t.name] = np.maximum(sig, NOISE_FLOOR * np.median(sig)) / self.scale[t.name]
         self.rows, i = {}, 0
         for k in self.tests:
             self.rows[k] = slice(i, i + self.meas[k].size)
@@ -202,6 +198,13 @@ class Residuals:
     def channel_nrmse(self, res: dict) -> dict:
         return {k: {c: float(v) for c, v in zip(self.channels[k], np.sqrt(np.mean(res[k] ** 2, axis=0)))}
                 for k in res}
+
+
+NOISE_FLOOR = 0.01
+"""Lowest white-noise level of a channel as a fraction of the median over the test's
+channels (-).  A channel with no noise floor of its own (a simulated record with noise
+proportional to its RMS on a channel that hardly moves; a recorder's digital zero) would
+otherwise read 1e-20 of the others' noise, and any model error there as an excess of 1e25."""
 
 
 def noise_sigma(y: np.ndarray) -> np.ndarray:
@@ -305,6 +308,8 @@ class Fitter:
         self.sim_idx = [i for i, p in enumerate(self.params) if not p.path.startswith(ORIENTATION)]
         self.out_idx = [i for i, p in enumerate(self.params) if p.path.startswith(ORIENTATION)]
         self.simulations = 0
+        self.newmark = isinstance(self.problem.config, NewmarkConfig)
+        """True when the rung is stepped by the Newmark scheme (DIAGNOSIS_SCHEME)."""
 
     # -- evaluation ---------------------------------------------------------------------
     def _values(self, x):
@@ -320,9 +325,10 @@ class Fitter:
         for i, v in enumerate(vals):
             try:
                 m = self.problem.model_for(v)
-                # a candidate the fixed step cannot integrate stably would return garbage
-                # (and freeze its Jacobian column): rejected unsimulated
-                if not m.rigid and len(m.floors) > 1 and \
+                # a candidate the fixed RK3 step cannot integrate stably would return garbage
+                # (and freeze its Jacobian column): rejected unsimulated (the Newmark
+                # scheme is unconditionally stable)
+                if not self.newmark and not m.rigid and len(m.floors) > 1 and \
                         rk3_stable_step_s(state_eigenvalues(m)) < self.problem.opts.step_s:
                     continue
             except NUMERICAL_FAILURES:  # the model refuses the candidate (InputError)

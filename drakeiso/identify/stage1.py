@@ -183,7 +183,7 @@ class DiagramProblem:
         pre = getattr(test, "pre_release_m_s2", None)
         if pre is None or not len(pre):
             return None
-        idx = [test.channel_names.index(c) for c in self._channels(test)]
+        idx = self._measured_columns(test)
         c = self._combination(test)
         return pre[:, idx] if c is None else pre[:, idx] @ c[1].T
 
@@ -191,9 +191,12 @@ class DiagramProblem:
         known = set(self.model.sensor_names())
         return [c for c in test.channel_names if c in known]
 
+    def _measured_columns(self, test) -> list:
+        """Columns of ``test``'s record that are measured signals of the model."""
+        return [test.channel_names.index(c) for c in self._channels(test)]
+
     def _measured(self, test):
-        idx = [test.channel_names.index(c) for c in self._channels(test)]
-        return test.accelerations_m_s2[:, idx]
+        return test.accelerations_m_s2[:, self._measured_columns(test)]
 
     def _runner(self, g: int, n_candidates: int) -> Runner:
         key = (g, n_candidates)
@@ -204,10 +207,21 @@ class DiagramProblem:
                                         self.config)
         return self._runners[key]
 
+    MODEL_CACHE = 64
+    """Resolved models kept per problem (by their parameter values): a batch validates its
+    candidates' models and then simulates them."""
+
     def model_for(self, values):
         """The resolved BuildingModel for parameter values (shared parameters only; paths as
-        drakeiso.identify.params.apply_paths)."""
-        return model_from_spec(apply_paths(self.mspec, self.params, values), self.model_path)
+        drakeiso.identify.params.apply_paths), built once per distinct values."""
+        key = tuple(float(v) for v in values)
+        cache = self.__dict__.setdefault("_models", {})
+        m = cache.get(key)
+        if m is None:
+            if len(cache) >= self.MODEL_CACHE:
+                cache.clear()
+            m = cache[key] = model_from_spec(apply_paths(self.mspec, self.params, values), self.model_path)
+        return m
 
     def predict_many(self, values_list) -> list:
         """Predictions {test: (n, n_channels)} for each candidate (raises InputError for an

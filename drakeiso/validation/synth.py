@@ -5,7 +5,7 @@ more) effects the documentation does not mention, and the data the truth produce
 isolation parameters (around the documented values), the release amplitudes and the
 effect magnitudes; ``write_case(case, out_dir, source)`` writes the documented model YAML
 (next to a copy-free reference to the building's stiffness CSV) and the dataset, simulated
-by drakeiso (``source="drake"``, error-controlled RK3, :func:`truth_config`, NOT the fitter's fixed step)
+by drakeiso (``source="drake"``, :func:`truth_config`: Newmark at a tenth of the fits' step, or error-controlled RK3)
 or by the independent OpenSeesPy peer (``source="opensees"``, drakeiso.validation.peers), with white
 noise of ``noise`` × each channel's RMS and a constant offset per channel.
 
@@ -220,17 +220,38 @@ TRUTH_RESOLUTION = 0.5
 """ω·h of the fastest mode at the largest truth step (12 steps per period)."""
 
 
-def truth_config(model) -> SimulatorConfig:
-    """Integrator of the truth runs: error-controlled RK3 at TRUTH_ACCURACY (the fits use a
-    fixed step), with the step capped at TRUTH_RESOLUTION/ω_max (s): ω_max (rad/s) the
-    model's fastest mode — the flexible superstructure's largest state eigenvalue (its
-    overdamped top modes, drakeiso.modal.state_eigenvalues) and the FPS normal/stick/rocking
-    modes (drakeiso.bearings.registry.fastest_mode_rad_s) — and TRUTH_MAX_STEP_S otherwise.
-    Why the cap: Drake's error estimate weighs the state as a whole and let the small
-    transverse and torsional response of a flexible building drift.  Measured on the
-    five-test benchmark case (solarino, flexibility, seed 31, 10 s release) against a fixed
-    0.25 ms run: with 5 ms steps the base's y channels were off by 31 % of their
-    normalising scale (15× the 2 % noise; no model could fit them), 24 % at 1/ω_max
+TRUTH_NEWMARK_STEP_S = 1.0e-4
+"""Largest Newmark step of the truth runs (s), a tenth of the fits' 1 ms: the scheme's error
+is second order, so the data carry ~1 % of the fits' discretisation error.  Measured on the
+velocity-dependent-friction draw of tests/test_diagnose.py (Solarino, seed 16, two 6 s
+releases) against scipy's RK45 at rtol 1e-10 (drakeiso.validation.peers.scipy_release),
+largest channel NRMSE on the diagnosis's scale: 2.5–2.7e-6 at 0.1 ms (scipy at rtol 1e-8:
+2e-5–6e-5), 8–9e-5 at 1 ms, and 1.4–1.6e-3 for error-controlled RK3 at TRUTH_ACCURACY."""
+
+
+def truth_config(model, output_dt_s: float = 0.01):
+    """Integrator of the truth runs.  Models the Newmark scheme steps
+    (drakeiso.newmark.newmark_supported): Newmark at the largest step ≤ TRUTH_NEWMARK_STEP_S
+    that divides ``output_dt_s`` (s).  Other models (FPS, TFP, Bouc–Wen):
+    :func:`rk3_truth_config`."""
+    from drakeiso.diagram import MakeIsolatedBuildingDiagram
+    from drakeiso.newmark import NewmarkConfig, newmark_supported
+    if newmark_supported(MakeIsolatedBuildingDiagram(model)):
+        n = max(1, int(math.ceil(output_dt_s / TRUTH_NEWMARK_STEP_S - 1e-9)))
+        return NewmarkConfig(time_step_s=output_dt_s / n)
+    return rk3_truth_config(model)
+
+
+def rk3_truth_config(model) -> SimulatorConfig:
+    """Error-controlled RK3 at TRUTH_ACCURACY, with the step capped at TRUTH_RESOLUTION/ω_max
+    (s): ω_max (rad/s) the model's fastest mode — the flexible superstructure's largest state
+    eigenvalue (its overdamped top modes, drakeiso.modal.state_eigenvalues) and the FPS
+    normal/stick/rocking modes (drakeiso.bearings.registry.fastest_mode_rad_s) — and
+    TRUTH_MAX_STEP_S otherwise.  Why the cap: Drake's error estimate weighs the state as a
+    whole and let the small transverse and torsional response of a flexible building drift.
+    Measured on the five-test benchmark case (solarino, flexibility, seed 31, 10 s release)
+    against a fixed 0.25 ms run: with 5 ms steps the base's y channels were off by 31 % of
+    their normalising scale (15× the 2 % noise; no model could fit them), 24 % at 1/ω_max
     (3.9 ms), 3e-4 at 2 ms and 2e-4 at 1.5 ms, also faster (15 s against 16–25 s)."""
     w = registry.fastest_mode_rad_s(model)
     if not model.rigid and len(model.floors) > 1:
@@ -247,7 +268,7 @@ def simulate_truth(case: HiddenCase, source: str = "drake"):
     model = model_from_spec(spec, BUILDINGS[case.building])
     dt = 1.0 / case.rate_hz
     out = []
-    config = truth_config(model)
+    config = truth_config(model, dt)
     for u0 in case.u0_m:
         if source == "drake":
             r = simulate(model, Excitation.release(u0, case.direction), case.duration_s, output_dt_s=dt,
