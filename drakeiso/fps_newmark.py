@@ -39,11 +39,12 @@ from __future__ import annotations
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.systems.framework import BasicVector, LeafSystem, ValueProducer
+from pydrake.systems.framework import BasicVector, ValueProducer
 
 from drakeiso import fps_newmark_kernel as kernel
 from drakeiso.bearings.fps_geometry import DOFS
 from drakeiso.bearings.fps_params import FPSColumns
+from drakeiso.newmark import NewmarkSystem
 
 FPS_NEWMARK_STEP_S = 0.0005
 """Default step (s) for FPS buildings (drakeiso.simulate.default_config).  On the Example 2
@@ -77,7 +78,7 @@ def fps_newmark_supported(building) -> bool:
     return True
 
 
-class FPSNewmarkBuilding(LeafSystem):
+class FPSNewmarkBuilding(NewmarkSystem):
     """One FPS building stepped by a :class:`drakeiso.newmark.NewmarkConfig` (module docstring).
 
     The interface is that of drakeiso.newmark.NewmarkBuilding (drakeiso.simulate drives
@@ -139,19 +140,10 @@ class FPSNewmarkBuilding(LeafSystem):
         self._p = self.DeclareNumericParameter(BasicVector(np.zeros(nb * len(bank.param_names))))
         self._arm = self.DeclareNumericParameter(BasicVector(bank.r.ravel()))
         self._lam = self.DeclareNumericParameter(BasicVector(np.zeros(2 * C)))
-        self._ag_in = self.DeclareVectorInputPort("ground_acceleration", 3)
-        self._f_in = self.DeclareVectorInputPort("applied_force", n)
-        self._ground = None if ground_motion is None else self._ground_samples(*ground_motion)
         self._tab = self.DeclareCacheEntry("tables", ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                                                    calc=self._calc_tables),
                                            {self.all_parameters_ticket()})
-        self.DeclarePeriodicDiscreteUpdateEvent(config.time_step_s * config.steps_per_update, 0.0, self._step)
-        xd = {self.xd_ticket()}
-        self.DeclareVectorOutputPort("plant_state", 2 * n, lambda c, o: o.SetFromVector(self._x(c)[: 2 * n]), xd)
-        self.DeclareVectorOutputPort("generalized_acceleration", n,
-                                     lambda c, o: o.SetFromVector(self._x(c)[2 * n: 3 * n]), xd)
-        self.DeclareVectorOutputPort("sensor_accelerations", building.sensors.n, self._out_sensors,
-                                     {self.xd_ticket(), self.input_port_ticket(self._ag_in.get_index())})
+        self._declare_common(n, ground_motion)
         pt = {self.xd_ticket(), self.all_parameters_ticket()}
         self.DeclareVectorOutputPort("fps_deformation", 2 * nb, lambda c, o: o.SetFromVector(
             self.point_forces(c)[0].ravel()), pt)
@@ -159,15 +151,8 @@ class FPSNewmarkBuilding(LeafSystem):
             self.point_forces(c)[1].ravel()), pt)
         self.DeclareVectorOutputPort("normal_force", nb, lambda c, o: o.SetFromVector(
             self.bearing_states(c)["N"]), pt)
-        self.unconverged_steps = 0
-        self.split_steps = 0
 
     # ---- construction ----------------------------------------------------------------
-    def _ground_samples(self, time_s, acc_m_s2):
-        h = self.config.time_step_s
-        t = np.arange(int(np.ceil(float(time_s[-1]) / h)) + 2) * h
-        return np.column_stack([np.interp(t, time_s, acc_m_s2[:, j], right=0.0) for j in range(3)])
-
     def _calc_tables(self, context, value):
         """Kernel arrays per copy for this context's parameters: bearing table, body points,
         K = λk·K_c and D = a·K_c on the copy's DOFs."""
@@ -195,16 +180,9 @@ class FPSNewmarkBuilding(LeafSystem):
         bc = self.bank.GetMyContextFromRoot(building_context)
         context.get_mutable_numeric_parameter(self._p).SetFromVector(self.bank.params(bc).ravel())
         context.get_mutable_numeric_parameter(self._arm).SetFromVector(self.bank.arms(bc).ravel())
-        st = self.building.stiffness
-        if st is not None:
-            sc = st.GetMyContextFromRoot(building_context)
-            context.get_mutable_numeric_parameter(self._lam).SetFromVector(
-                np.asarray(sc.get_numeric_parameter(st._p).get_value()))
+        self._copy_lambdas(building_context, context)
 
     # ---- state -----------------------------------------------------------------------
-    def _x(self, context):
-        return context.get_discrete_state_vector().CopyToVector()
-
     def split(self, x):
         """(q, v, a, [bearing states (nb, 4): p m, ṗ m/s], energy accumulators (C, N_E) J)."""
         n = self.nv
@@ -274,17 +252,6 @@ class FPSNewmarkBuilding(LeafSystem):
         context.get_mutable_discrete_state_vector().SetFromVector(x)
 
     # ---- physics ---------------------------------------------------------------------
-    def _external(self, context, k, m):
-        """G·a_g + τ_applied (m + 1, nv) at steps k … k + m."""
-        if self._ground is not None:
-            idx = np.minimum(np.arange(k, k + m + 1), len(self._ground) - 1)
-            F = self._ground[idx] @ self.G.T
-        else:
-            F = np.tile(self.G @ self._ag_in.Eval(context), (m + 1, 1))
-        if self._f_in.HasValue(context):
-            F = F + self._f_in.Eval(context)
-        return F
-
     def _step(self, context, discrete_state):
         cfg = self.config
         x = self._x(context)
@@ -362,9 +329,3 @@ class FPSNewmarkBuilding(LeafSystem):
         en["input_total"] = en["mechanical"][0] + en["input_ground"]
         en["balance_residual"] = en["mechanical"] + en["dissipated_total"] - en["input_total"]
         return en
-
-    # ---- outputs ---------------------------------------------------------------------
-    def _out_sensors(self, context, out):
-        q, v, a, _, _ = self.split(self._x(context))
-        ag = self._ag_in.Eval(context) if self._ag_in.HasValue(context) else np.zeros(3)
-        out.SetFromVector(self.building.sensors.model(q, v, a, ag)[0])

@@ -75,7 +75,66 @@ class NewmarkConfig:
         return self.time_step_s
 
 
-class NewmarkBuilding(LeafSystem):
+class NewmarkSystem(LeafSystem):
+    """What the Newmark systems share (NewmarkBuilding; drakeiso.fps_newmark.FPSNewmarkBuilding):
+    the discrete state [q, v, a, …] stepped by a periodic update of ``config`` (subclasses give
+    ``_step``), the inputs ``ground_acceleration`` (3, m/s²) and ``applied_force`` (nv, N and
+    N·m) and the outputs ``plant_state``, ``generalized_acceleration`` (m/s², rad/s²) and
+    ``sensor_accelerations`` (m/s²)."""
+
+    def _declare_common(self, n: int, ground_motion):
+        """Declare the shared ports and the update event of a system of n velocities;
+        ``ground_motion`` (time_s, acc (k, 3) m/s²) or None (the input is held instead)."""
+        self._ag_in = self.DeclareVectorInputPort("ground_acceleration", 3)
+        self._f_in = self.DeclareVectorInputPort("applied_force", n)
+        self._ground = None if ground_motion is None else self._ground_samples(*ground_motion)
+        cfg = self.config
+        self.DeclarePeriodicDiscreteUpdateEvent(cfg.time_step_s * cfg.steps_per_update, 0.0, self._step)
+        xd = {self.xd_ticket()}
+        self.DeclareVectorOutputPort("plant_state", 2 * n, lambda c, o: o.SetFromVector(self._x(c)[: 2 * n]), xd)
+        self.DeclareVectorOutputPort("generalized_acceleration", n,
+                                     lambda c, o: o.SetFromVector(self._x(c)[2 * n: 3 * n]), xd)
+        self.DeclareVectorOutputPort("sensor_accelerations", self.building.sensors.n, self._out_sensors,
+                                     {self.xd_ticket(), self.input_port_ticket(self._ag_in.get_index())})
+        self.unconverged_steps = 0
+        self.split_steps = 0  # steps taken as substeps (diagnostics)
+
+    def _ground_samples(self, time_s, acc_m_s2):
+        """a_g (m/s²) at every step time of the record (0 after its end)."""
+        h = self.config.time_step_s
+        t = np.arange(int(np.ceil(float(time_s[-1]) / h)) + 2) * h
+        return np.column_stack([np.interp(t, time_s, acc_m_s2[:, j], right=0.0) for j in range(3)])
+
+    def _copy_lambdas(self, building_context, context):
+        """[λk, λc] of every copy from the continuous diagram's stiffness (if any)."""
+        st = self.building.stiffness
+        if st is not None:
+            sc = st.GetMyContextFromRoot(building_context)
+            context.get_mutable_numeric_parameter(self._lam).SetFromVector(
+                np.asarray(sc.get_numeric_parameter(st._p).get_value()))
+
+    def _x(self, context):
+        return context.get_discrete_state_vector().CopyToVector()
+
+    def _external(self, context, k, n):
+        """f_ext (n + 1, nv) at steps k … k + n: G·a_g + τ_applied (the ground samples given
+        at construction, else the input held)."""
+        if self._ground is not None:
+            idx = np.minimum(np.arange(k, k + n + 1), len(self._ground) - 1)
+            F = self._ground[idx] @ self.G.T
+        else:
+            F = np.tile(self.G @ self._ag_in.Eval(context), (n + 1, 1))
+        if self._f_in.HasValue(context):
+            F = F + self._f_in.Eval(context)
+        return F
+
+    def _out_sensors(self, context, out):
+        q, v, a, _, _ = self.split(self._x(context))
+        ag = self._ag_in.Eval(context) if self._ag_in.HasValue(context) else np.zeros(3)
+        out.SetFromVector(self.building.sensors.model(q, v, a, ag)[0])
+
+
+class NewmarkBuilding(NewmarkSystem):
     """One building (or a batch of copies) stepped by :class:`NewmarkConfig`.
 
     Discrete state: [q, v, a (the plant's nv each, plan DOFs: q = v order), each bank's
@@ -112,19 +171,10 @@ class NewmarkBuilding(LeafSystem):
         self._cond = (np.zeros((self.C, 0), np.int64) if st is None else
                       (lay.cond_v.reshape(self.C, -1) - (np.arange(self.C) * self.nvc)[:, None]).astype(np.int64))
         self._table4 = bool(st is not None and st.table4)
-        self._ag_in = self.DeclareVectorInputPort("ground_acceleration", 3)
-        self._f_in = self.DeclareVectorInputPort("applied_force", nv)
-        self._ground = None if ground_motion is None else self._ground_samples(*ground_motion)
         self._el = self.DeclareCacheEntry("elements", ValueProducer(allocate=lambda: AbstractValue.Make(None),
                                                                     calc=self._calc_elements),
                                           {self.all_parameters_ticket()})
-        self.DeclarePeriodicDiscreteUpdateEvent(config.time_step_s * config.steps_per_update, 0.0, self._step)
-        xd = {self.xd_ticket()}
-        self.DeclareVectorOutputPort("plant_state", 2 * nv, lambda c, o: o.SetFromVector(self._x(c)[: 2 * nv]), xd)
-        self.DeclareVectorOutputPort("generalized_acceleration", nv,
-                                     lambda c, o: o.SetFromVector(self._x(c)[2 * nv: 3 * nv]), xd)
-        self.DeclareVectorOutputPort("sensor_accelerations", building.sensors.n, self._out_sensors,
-                                     {self.xd_ticket(), self.input_port_ticket(self._ag_in.get_index())})
+        self._declare_common(nv, ground_motion)
         pt = {self.xd_ticket(), self.all_parameters_ticket()}
         for j, kind in enumerate(self.kinds):
             nb = self.banks[j].nb
@@ -132,8 +182,6 @@ class NewmarkBuilding(LeafSystem):
                 self.point_forces(c)[0][self._bpofs[j]:self._bpofs[j + 1]].ravel()), pt)
             self.DeclareVectorOutputPort(f"{kind}_force", 2 * nb, lambda c, o, j=j: o.SetFromVector(
                 self.point_forces(c)[1][self._bpofs[j]:self._bpofs[j + 1]].ravel()), pt)
-        self.unconverged_steps = 0
-        self.split_steps = 0  # steps taken as substeps (diagnostics)
 
     # ---- construction ----------------------------------------------------------------
     def _blocks(self, lay):
@@ -148,11 +196,6 @@ class NewmarkBuilding(LeafSystem):
                 for c in range(self.C)]
         self.base_local = np.array(base, np.int64)
         self.base_global = np.where(self.base_local >= 0, self.base_local + (np.arange(self.C) * self.nvc)[:, None], -1)
-
-    def _ground_samples(self, time_s, acc_m_s2):
-        h = self.config.time_step_s
-        t = np.arange(int(np.ceil(float(time_s[-1]) / h)) + 2) * h
-        return np.column_stack([np.interp(t, time_s, acc_m_s2[:, j], right=0.0) for j in range(3)])
 
     def _calc_elements(self, context, value):
         """The kernel's flat arrays for this context's parameters (cached on them)."""
@@ -187,16 +230,9 @@ class NewmarkBuilding(LeafSystem):
             bc = bank.GetMyContextFromRoot(building_context)
             context.get_mutable_numeric_parameter(self._p[j]).SetFromVector(bank.params(bc).ravel())
             context.get_mutable_numeric_parameter(self._arm[j]).SetFromVector(bank.arms(bc).ravel())
-        st = self.building.stiffness
-        if st is not None:
-            sc = st.GetMyContextFromRoot(building_context)
-            context.get_mutable_numeric_parameter(self._lam).SetFromVector(
-                np.asarray(sc.get_numeric_parameter(st._p).get_value()))
+        self._copy_lambdas(building_context, context)
 
     # ---- state -----------------------------------------------------------------------
-    def _x(self, context):
-        return context.get_discrete_state_vector().CopyToVector()
-
     def split(self, x):
         """(q, v, a, [z per bank], [E_bank …, E_damping, E_in]) of a state vector (J)."""
         nv, z = self.nv, x[3 * self.nv: 3 * self.nv + self.nz]
@@ -234,18 +270,6 @@ class NewmarkBuilding(LeafSystem):
         return Kb, Db
 
     # ---- physics ---------------------------------------------------------------------
-    def _external(self, context, k, n):
-        """f_ext (n + 1, nv) at steps k … k + n: G·a_g + τ_applied (the ground samples given
-        at construction, else the input held)."""
-        if self._ground is not None:
-            idx = np.minimum(np.arange(k, k + n + 1), len(self._ground) - 1)
-            F = self._ground[idx] @ self.G.T
-        else:
-            F = np.tile(self.G @ self._ag_in.Eval(context), (n + 1, 1))
-        if self._f_in.HasValue(context):
-            F += self._f_in.Eval(context)
-        return F
-
     def _step(self, context, discrete_state):
         cfg = self.config
         x = self._x(context)
@@ -267,12 +291,6 @@ class NewmarkBuilding(LeafSystem):
         """(deformation (nbp, 2) m, force on the base (nbp, 2) N, stored energy J) of all
         bearings (banks in order) at the context's state."""
         return self._point_forces(self._x(context), self._el.Eval(context))
-
-    # ---- outputs ---------------------------------------------------------------------
-    def _out_sensors(self, context, out):
-        q, v, a, _, _ = self.split(self._x(context))
-        ag = self._ag_in.Eval(context) if self._ag_in.HasValue(context) else np.zeros(3)
-        out.SetFromVector(self.building.sensors.model(q, v, a, ag)[0])
 
 
 def newmark_supported(building) -> bool:
