@@ -239,7 +239,8 @@ def test_a_channel_without_noise_is_floored_at_the_arrays_noise():
     y = np.column_stack([np.sin(2 * np.pi * 0.5 * t) + 0.02 * rng.standard_normal(t.size),
                          np.cos(2 * np.pi * 0.5 * t) + 0.03 * rng.standard_normal(t.size),
                          1e-6 * np.sin(2 * np.pi * 0.5 * t)])
-    test = dc.make_dataclass("T", ["name", "channel_names", "accelerations_m_s2"])("a", ["c1", "c2", "c3"], y)
+    test = dc.make_dataclass("T", ["name", "channel_names", "accelerations_m_s2", "sample_rate_hz"])(
+        "a", ["c1", "c2", "c3"], y, 100.0)
     ds = dc.make_dataclass("D", ["tests"])([test])
     res = Residuals(ds, {"a": ["c1", "c2", "c3"]}, set())
     raw = noise_sigma(y)
@@ -247,3 +248,54 @@ def test_a_channel_without_noise_is_floored_at_the_arrays_noise():
     assert raw[2] < 1e-6 * raw[0]
     assert sigma[:2] == pytest.approx(raw[:2], rel=1e-12)
     assert sigma[2] == pytest.approx(NOISE_FLOOR * np.median(raw), rel=1e-12)
+
+
+BLOCK = """\
+name: block
+floors:
+  - {name: base, mass_kg: 2.0e5, rotational_inertia_kg_m2: 1.7e6, elevation_m: 0.0}
+superstructure: {model: rigid, dofs: [x, y, rz]}
+isolation:
+  bearings:
+    - {name: R1, position_m: [-3.0, -2.0], viscous_N_s_per_m: 1.0e4, hysteresis: {model: BHM, k0_N_per_m: 1.0e6, k1_N_per_m: 4.0e5, u_y_m: 0.01}}
+    - {name: R2, position_m: [3.0, -2.0], viscous_N_s_per_m: 1.0e4, hysteresis: {model: BHM, k0_N_per_m: 1.0e6, k1_N_per_m: 4.0e5, u_y_m: 0.01}}
+    - {name: R3, position_m: [3.0, 2.0], viscous_N_s_per_m: 1.0e4, hysteresis: {model: BHM, k0_N_per_m: 1.0e6, k1_N_per_m: 4.0e5, u_y_m: 0.01}}
+    - {name: R4, position_m: [-3.0, 2.0], viscous_N_s_per_m: 1.0e4, hysteresis: {model: BHM, k0_N_per_m: 1.0e6, k1_N_per_m: 4.0e5, u_y_m: 0.01}}
+sensors:
+  - {name: A1x, floor: base, position_m: [-3.5, -2.5], direction: [1, 0]}
+  - {name: A2x, floor: base, position_m: [3.5, 2.5], direction: [1, 0]}
+"""
+
+
+def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
+    """OpenSees-made releases (its own Newmark, an 80 Hz zero-phase anti-alias filter before
+    200 Hz, no noise) of a block on four rubber bearings against drakeiso's simulation of
+    the same truth: with the samples of problem.RELEASE_GUARD_S left out the residual is the
+    two simulators' difference (NRMSE < 2e-3; measured 1.0e-3); with them the filter's smear
+    of the release step makes it more than 10× that (measured 0.046)."""
+    from drakeiso.validation.peers import opensees_available
+    if not opensees_available():
+        pytest.skip("openseespy.opensees cannot be imported")
+    from drakeiso.diagnose.problem import RELEASE_GUARD_S, Residuals
+    from drakeiso.io.dataset import load_dataset
+    from drakeiso.io.model_file import load_model
+    from drakeiso.simulate import Excitation, simulate
+    from drakeiso.validation.opensees_data import make_opensees_release_dataset
+    path = tmp_path / "block.yaml"
+    path.write_text(BLOCK)
+    model = load_model(path)
+    man = make_opensees_release_dataset(path, tmp_path / "data", [(0.08, (1.0, 0.0))], duration_s=2.0,
+                                        antialias_hz=80.0, pre_release_s=0.5)
+    ds = load_dataset(man)
+    (t,) = ds.tests
+    assert int(np.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9)) == 3
+    sim = simulate(model, Excitation.release(0.08, (1.0, 0.0)), (t.n_samples - 1) / t.sample_rate_hz,
+                   output_dt_s=1.0 / t.sample_rate_hz).sensor_accelerations_m_s2
+    pred = {t.name: sim[:, [model.sensor_names().index(c) for c in t.channel_names]]}
+    guarded = Residuals(ds, {t.name: list(t.channel_names)}, set())
+    nrmse_guarded = guarded.nrmse(guarded.of(pred, {}))
+    unguarded = Residuals(ds, {t.name: list(t.channel_names)}, set())
+    unguarded.guard = {t.name: 0}
+    nrmse_unguarded = unguarded.nrmse(unguarded.of(pred, {}))
+    assert nrmse_guarded < 2e-3, nrmse_guarded
+    assert nrmse_unguarded > 10 * nrmse_guarded, (nrmse_unguarded, nrmse_guarded)

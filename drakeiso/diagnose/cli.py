@@ -58,7 +58,8 @@ def register(sub):
     p.add_argument("--out", required=True, help="output folder (diagnosis.json, report.md, PNGs)")
     p.add_argument("--max-rounds", type=int, default=3, help="forward-selection rounds (default 3)")
     p.add_argument("--max-candidates", type=int, default=3, help="extensions fitted per round (default 3)")
-    p.add_argument("--step", type=float, default=0.005, help="fixed integration step of the fits, s")
+    p.add_argument("--step", type=float, default=0.005,
+                   help="fixed RK3 step of the fits the Newmark scheme cannot step (TFP, Bouc–Wen), s")
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                    help="processes simulating the candidates of each batch (default: all cores; "
                         "the result does not depend on it)")

@@ -9,7 +9,7 @@ simulation.
 
 Residual of channel c of test j (dimensionless)::
 
-    r = (ŷ_c − y_c − mean_t(ŷ_c − y_c)) / std_t(y_c)
+    r = (ŷ_c − y_c − mean_t(ŷ_c − y_c)) / std_t(y_c)   (0 in the first RELEASE_GUARD_S)
 
 with ŷ_c the prediction read along the channel's corrected direction (``orientation``:
 ŷ = cos φ·a_d + sin φ·a_d⊥, a_d⊥ the acceleration along the direction turned +90° in the
@@ -138,8 +138,9 @@ class Residuals:
         self.tests = [t.name for t in dataset.tests]
         self.channels = {k: list(v) for k, v in channels.items()}
         self.shadowed = set(shadowed)
-        self.meas, self.scale, self.sigma = {}, {}, {}
+        self.meas, self.scale, self.sigma, self.guard = {}, {}, {}, {}
         for t in dataset.tests:
+            self.guard[t.name] = int(math.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9))
             y = t.accelerations_m_s2[:, [t.channel_names.index(c) for c in self.channels[t.name]]]
             self.meas[t.name] = y
             sd = np.std(y, axis=0)
@@ -185,7 +186,10 @@ class Residuals:
             if e.shape != self.meas[k].shape or not np.all(np.isfinite(e)) or np.max(np.abs(e)) > 1e6:
                 out[k] = np.full(self.meas[k].shape, INVALID)
                 continue
-            out[k] = (e - e.mean(axis=0)) / self.scale[k]
+            g = min(self.guard[k], len(e) - 1)
+            e[g:] -= e[g:].mean(axis=0)
+            e[:g] = 0.0
+            out[k] = e / self.scale[k]
         return out
 
     def stack(self, res: dict) -> np.ndarray:
@@ -199,6 +203,17 @@ class Residuals:
         return {k: {c: float(v) for c, v in zip(self.channels[k], np.sqrt(np.mean(res[k] ** 2, axis=0)))}
                 for k in res}
 
+
+RELEASE_GUARD_S = 0.015
+"""Samples after the release left out of the residuals (weight 0), s: those within this
+time of t = 0 (3 at 200 Hz, 2 at 100 Hz).  A recorder's anti-alias filter smears the step
+of the acceleration at the release over them (a zero-phase 80 Hz filter at 200 Hz holds the
+first sample at about half the step), which no simulation of the building reproduces.
+Measured on OpenSees-made records of the four-diaphragm building of
+scripts/bench_diagnose_building.py (80 Hz filter, the simulators' stick stiffness equal, no
+noise): the base channels' NRMSE against drakeiso at the truth is 0.16 with them and 0.005
+without the first 3 samples; 60 % of their residual power at the truth sat in the first
+sample.  The mean removal (the offset) is over the other samples."""
 
 NOISE_FLOOR = 0.01
 """Lowest white-noise level of a channel as a fraction of the median over the test's
