@@ -133,22 +133,9 @@ def draw_start(k: int, seed0: int, params, spread: float) -> dict:
 
 
 def start_spec(work: Path, start: dict, tag: str, overrides=()) -> Path:
-    import yaml
+    from drakeiso.validation.starts import write_start_spec
 
-    from drakeiso.io.atomic import atomic_write_text
-
-    spec = yaml.safe_load(SPEC.read_text())
-    for item in overrides:
-        key, _, val = item.partition("=")
-        spec["options"][key] = yaml.safe_load(val)
-    for p in spec["parameters"]:
-        if p.get("per_test"):
-            p["initial_per_test"] = {n: start[f"{p['name']}[{n}]"] for n in U0_M}
-        else:
-            p["initial"] = start[p["name"]]
-    path = work / f"spec_{tag}.yaml"
-    atomic_write_text(path, yaml.safe_dump(spec, sort_keys=False))
-    return path
+    return write_start_spec(SPEC, work / f"spec_{tag}.yaml", start, U0_M, overrides)
 
 
 def run_start(work, data, k, seed0, workers, spread, overrides=(), label="") -> dict:

@@ -104,20 +104,9 @@ def draw_start(k: int, seed0: int, bounds: dict) -> dict:
 
 
 def start_spec(work: Path, sensors: str, start: dict, tag: str, quick: bool, overrides=()) -> Path:
-    import yaml
+    from drakeiso.validation.starts import write_start_spec
 
-    spec = yaml.safe_load(SPECS[sensors].read_text())
-    for item in overrides:
-        key, _, val = item.partition("=")
-        spec["options"][key] = yaml.safe_load(val)
-    for p in spec["parameters"]:
-        if p.get("per_test"):
-            p["initial_per_test"] = {n: start[f"u0[{n}]"] for n in U0_M}
-        else:
-            p["initial"] = start[p["name"]]
-    path = work / f"spec_{tag}.yaml"
-    path.write_text(yaml.safe_dump(spec, sort_keys=False))
-    return path
+    return write_start_spec(SPECS[sensors], work / f"spec_{tag}.yaml", start, U0_M, overrides)
 
 
 def run_start(work, data, sensors, noise, k, seed0, workers, quick, overrides=(), label="") -> dict:
