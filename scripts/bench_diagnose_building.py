@@ -47,19 +47,12 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 if str(REPO) not in sys.path:
     sys.path.insert(0, str(REPO))
-FRAME3 = REPO / "models" / "frame3"
 
-RUBBER = dict(k0_N_per_m=3.55e6, k1_N_per_m=2.0e6, u_y_m=0.012, viscous_N_s_per_m=7.0e4)
-"""Truth of each of the 8 rubber bearings (N/m, m, N·s/m): with the building's 2.0e6 kg,
-f0 = 0.60 Hz, f1 = 0.45 Hz and ζ ≈ 5 % at f1 (frame3's lumped device spread over 8)."""
-RUBBER_AT_M = [(x, y) for y in (-7.0, 7.0) for x in (-11.0, -4.0, 4.0, 11.0)]
-"""Plan positions of the rubber bearings, m."""
-SLIDERS_AT_M = [(x, y) for y in (-3.5, 3.5) for x in (-7.5, 0.0, 7.5)]
-"""Plan positions of the sliders, m."""
-SLIDER_FORCE_N = 0.01 * 2.0e6 * 9.81 / 6
-"""Friction force of each slider, N: together 1 % of the weight."""
-NOMINAL = (0.05, 0.10)
-"""Range of the documented values' relative errors (-)."""
+from drakeiso.validation.layouts import FRAME3_RUBBER as RUBBER  # noqa: E402  (truth of each rubber bearing)
+from drakeiso.validation.layouts import FRAME3_SLIDER_FORCE_N as SLIDER_FORCE_N  # noqa: E402,F401
+from drakeiso.validation.layouts import NOMINAL  # noqa: E402,F401
+from drakeiso.validation.layouts import frame3_bearings  # noqa: E402
+
 U0_M = (0.09, 0.07, 0.06)
 """Release amplitudes along x, m (cycled over the tests)."""
 QUIET = ("B1y", "R2y")
@@ -67,29 +60,9 @@ QUIET = ("B1y", "R2y")
 
 
 def building(seed: int | None) -> dict:
-    """The model file as a dict: the truth (seed None) or its documentation (module docstring)."""
-    spec = yaml.safe_load((FRAME3 / "frame3.yaml").read_text())
-    spec["name"] = "frame3-bearings" + ("" if seed is None else "-documented")
-    spec["superstructure"]["stiffness_file"] = str(FRAME3 / "stiffness.csv")
-    rng = np.random.default_rng(seed) if seed is not None else None
-
-    def nominal(v):
-        if rng is None:
-            return v
-        return float(v * (1 + rng.choice([-1, 1]) * rng.uniform(*NOMINAL)))
-    bearings = []
-    for i, p in enumerate(RUBBER_AT_M):
-        bearings.append({"name": f"R{i + 1}", "position_m": list(p), "group": "rubber",
-                         "viscous_N_s_per_m": nominal(RUBBER["viscous_N_s_per_m"]),
-                         "hysteresis": {"model": "BHM", "k0_N_per_m": nominal(RUBBER["k0_N_per_m"]),
-                                        "k1_N_per_m": nominal(RUBBER["k1_N_per_m"]),
-                                        "u_y_m": nominal(RUBBER["u_y_m"])}})
-    for i, p in enumerate(SLIDERS_AT_M):
-        bearings.append({"name": f"S{i + 1}", "position_m": list(p), "group": "sliders",
-                         "friction": {"model": "CCFM", "friction_force_N": SLIDER_FORCE_N}})
-    spec["isolation"] = {"bearings": bearings}
-    spec["sensors"].append({"name": "F2x2", "floor": "second", "position_m": [11.0, -7.0], "direction": [1, 0]})
-    return spec
+    """The model file as a dict: the truth (seed None) or its documentation (module
+    docstring; drakeiso.validation.layouts.frame3_bearings)."""
+    return frame3_bearings(seed)
 
 
 def write_inputs(work: Path, tests: int, duration_s: float, rate_hz: float, seed: int) -> tuple:

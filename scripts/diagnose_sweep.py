@@ -10,6 +10,31 @@ and scored: correct when the principal accepted finding is the hidden effect (fo
 ``none``: when nothing is accepted).  Each case's result is written atomically to
 OUT/<source>/<effect>/<seed>.json, so an interrupted sweep resumes where it stopped.
 Prints per-effect rates and writes OUT/summary.json.
+
+Layout mode (``--layout``): buildings documented bearing by bearing under real-data
+conditions (drakeiso.validation.layouts: every rubber bearing's documented values off by
+``--nominal`` lo,hi per bearing and quantity, DC offsets of 0.01–0.03 m/s² on every channel,
+a noise floor on the transverse ones, the operator's u0 readings; OpenSees data with a hold,
+a release ramp and an 80 Hz anti-alias filter), diagnosed from the documented, calibrated
+baseline (``DiagnoseOptions()`` but ``max_rounds``, ``--rounds``, default 3, so that a second
+effect can be found):
+
+    python scripts/diagnose_sweep.py --layout --draws 3 --sources drake,opensees
+        [--effects none,torsion,...] [--pairs default | --pairs torsion+coulomb_friction,...]
+        [--tests 3] [--duration 20] [--rate 200] [--nominal 0.05,0.10] [--rounds 3]
+        [--workers 2] [--out out/diagnose_sweep]
+
+Cases: every effect of ``--effects`` alone and every primary+secondary pair of ``--pairs``
+(``default``: drakeiso.validation.layouts.PAIRS); draw d of a case is on frame3, solarino,
+office5 in turn (large_deformation: the FPS block), seed 2000 + 97·d + 8·i(primary) +
+(i(secondary) + 1) with i the index in EFFECTS.  Scores per case (OUT/layout/<source>/<case>/<seed>.json,
+atomic, resumed): ``principal_correct`` (the finding applied in the first round is the
+primary hidden effect; for ``none``: nothing accepted), ``secondary_found`` (the secondary
+effect among the accepted findings), ``false_findings`` (accepted findings of effects not
+hidden, removals ``unsupported:<effect>`` included), ``excess_over_noise_gt3`` (final
+residual power > 3× the noise power) and whether the outcome then says ``unexplained`` (the
+rate of ``unexplained_reported`` among those must be 100 %).  A source that cannot generate
+the case (OpenSees: FPS, μ(v)) is recorded as ``not generated``, not failed.
 """
 import argparse
 import json
@@ -101,6 +126,179 @@ def summarize(out: Path, effects, sources):
                       "false_finding_rate_on_none": (1 - none["rate"]) if none and none["rate"] is not None else None}
     return {"per_effect": rows, "per_source": total}
 
+# ------------------------------------------------------------------------------- layout mode
+def layout_seed(effects, draw) -> int:
+    """Seed of draw ``draw`` of a layout case (module docstring)."""
+    primary = EFFECTS.index(effects[0])
+    secondary = EFFECTS.index(effects[1]) + 1 if len(effects) > 1 else 0
+    return 2000 + 97 * draw + 8 * primary + secondary
+
+
+def _label(f) -> str:
+    """A finding's name: its effect, or ``unsupported:<effect>`` for a removal."""
+    if f.kind == "removal" and not f.effect.startswith("unsupported:"):
+        return "unsupported:" + f.effect
+    return f.effect
+
+
+def score(effects, findings, final_excess, outcome) -> dict:
+    """The scores of one layout case (module docstring) from its findings (objects with
+    effect, kind, accepted, gain, round)."""
+    acc = [f for f in findings if f.accepted]
+    applied = []
+    for rd in sorted({f.round for f in acc}):
+        best = max((f for f in acc if f.round == rd), key=lambda f: f.gain)
+        applied.append(_label(best))
+    labels = [_label(f) for f in acc]
+    hidden = [e for e in effects if e != "none"]
+    principal = applied[0] if applied else "none"
+    return {"principal": principal, "applied": applied, "accepted": labels,
+            "principal_correct": (not acc) if not hidden else principal == hidden[0],
+            "secondary_found": (hidden[1] in labels) if len(hidden) > 1 else None,
+            "false_findings": sorted(set(lab for lab in labels if lab not in hidden)),
+            "excess_over_noise_gt3": bool(final_excess > 3.0),
+            "unexplained_reported": outcome == "unexplained"}
+
+
+def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, rounds):
+    global _LOADED
+    if _LOADED is None:
+        _LOADED = code_version()
+    from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
+    from drakeiso.validation.layouts import building_for, draw_layout_case, write_layout_case
+    effects = tuple(effects)
+    seed = layout_seed(effects, draw)
+    building = building_for(effects, draw)
+    head = {"case": "+".join(effects), "effects": list(effects), "source": source, "seed": seed,
+            "building": building, "tests": n_tests, "duration_s": duration, "rate_hz": rate,
+            "nominal": list(nominal), "max_rounds": rounds}
+    t0 = time.time()
+    try:
+        case = draw_layout_case(building, effects, seed, n_tests=n_tests, duration_s=duration, rate_hz=rate,
+                                nominal=nominal)
+        with tempfile.TemporaryDirectory() as tmp:
+            try:
+                model, data = write_layout_case(case, Path(tmp), source)
+            except NotImplementedError as e:
+                return {**head, "not_generated": str(e), "wall_time_s": time.time() - t0, "code": _LOADED}
+            diag = Diagnoser(DiagnoseOptions(max_rounds=rounds), log=None).fit(model, data)
+        excess = float(diag.final["excess_over_noise"])
+        return {**head, **score(effects, diag.findings, excess, diag.outcome),
+                "outcome": diag.outcome, "truth": case.truth_params,
+                "findings": [{"effect": _label(f), "round": f.round, "gain": f.gain, "z": f.z,
+                              "accepted": f.accepted, "params": f.params} for f in diag.findings],
+                "baseline_params": diag.baseline["params"], "final_params": diag.final["params"],
+                "baseline_nrmse": diag.baseline["nrmse"], "final_nrmse": diag.final["nrmse"],
+                "baseline_excess_over_noise": diag.baseline["excess_over_noise"],
+                "final_excess_over_noise": excess, "wall_time_s": time.time() - t0, "code": _LOADED}
+    except Exception as e:  # noqa: BLE001 - a case that cannot run is recorded, not fatal
+        return {**head, "error": f"{type(e).__name__}: {e}", "trace": traceback.format_exc(limit=3),
+                "wall_time_s": time.time() - t0}
+
+
+def _rate(n, d):
+    return n / d if d else None
+
+
+def summarize_layout(out: Path, cases, sources) -> dict:
+    """Per source and case: counts and rates of the scores (module docstring); per source:
+    the rates over all cases."""
+    rows, total = {}, {}
+    for src in sources:
+        every = []
+        for effects in cases:
+            key = "+".join(effects)
+            res = [json.loads(p.read_text()) for p in sorted((out / "layout" / src / key).glob("*.json"))]
+            ng = [r for r in res if "not_generated" in r]
+            err = [r for r in res if "error" in r]
+            done = [r for r in res if r not in ng and r not in err]
+            every += done
+            gt3 = [r for r in done if r["excess_over_noise_gt3"]]
+            pair = [r for r in done if r["secondary_found"] is not None]
+            rows[f"{src}/{key}"] = {
+                "source": src, "case": key, "cases": len(res), "not_generated": len(ng), "errors": len(err),
+                "principal_correct": sum(r["principal_correct"] for r in done),
+                "principal_correct_rate": _rate(sum(r["principal_correct"] for r in done), len(done)),
+                "secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
+                "with_false_findings": sum(bool(r["false_findings"]) for r in done),
+                "excess_over_noise_gt3": len(gt3),
+                "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3)),
+                "max_final_excess_over_noise": max((r["final_excess_over_noise"] for r in done), default=None),
+                "mean_wall_time_s": _rate(sum(r["wall_time_s"] for r in done), len(done))}
+        none = [r for r in every if r["effects"] == ["none"]]
+        hidden = [r for r in every if r["effects"] != ["none"]]
+        pair = [r for r in every if r["secondary_found"] is not None]
+        gt3 = [r for r in every if r["excess_over_noise_gt3"]]
+        total[src] = {"cases": len(every),
+                      "principal_correct_rate": _rate(sum(r["principal_correct"] for r in hidden), len(hidden)),
+                      "secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
+                      "false_finding_rate_on_none": _rate(sum(bool(r["false_findings"]) for r in none), len(none)),
+                      "excess_over_noise_gt3": len(gt3),
+                      "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3))}
+    return {"per_case": rows, "per_source": total}
+
+
+def _fmt(v):
+    return "-" if v is None else f"{v:.2f}"
+
+
+def layout_main(a) -> int:
+    from drakeiso.validation.layouts import PAIRS
+    cases = [(e,) for e in a.effects.split(",") if e]
+    if a.pairs:
+        cases += list(PAIRS) if a.pairs == "default" else [tuple(p.split("+")) for p in a.pairs.split(",") if p]
+    for c in cases:
+        for e in c:
+            if e not in EFFECTS:
+                print(f"error: unknown effect {e!r} (effects: {', '.join(EFFECTS)})", file=sys.stderr)
+                return 2
+    try:
+        nominal = tuple(float(v) for v in a.nominal.split(","))
+        assert len(nominal) == 2 and 0 <= nominal[0] <= nominal[1] < 1
+    except (ValueError, AssertionError):
+        print(f"error: --nominal must be lo,hi with 0 <= lo <= hi < 1, got {a.nominal!r}", file=sys.stderr)
+        return 2
+    sources = [s for s in a.sources.split(",") if s]
+    duration = 20.0 if a.duration is None else a.duration
+    todo = []  # draw-major order: an interrupted sweep covers every case and source evenly
+    for d in range(a.draws):
+        for c in cases:
+            for src in sources:
+                path = a.out / "layout" / src / "+".join(c) / f"{layout_seed(c, d)}.json"
+                if not path.exists():
+                    todo.append((c, src, d, path))
+    print(f"{len(todo)} layout cases to run ({a.workers} workers)", flush=True)
+    with ProcessPoolExecutor(a.workers) as pool:
+        futs = {pool.submit(run_layout_one, c, src, d, a.tests, duration, a.rate, nominal, a.rounds): path
+                for c, src, d, path in todo}
+        for i, f in enumerate(as_completed(futs), 1):
+            r = f.result()
+            atomic_write_json(futs[f], r)
+            what = (f"ERROR {r['error']}" if "error" in r else f"not generated: {r['not_generated']}"
+                    if "not_generated" in r else
+                    f"applied {'+'.join(r['applied']) or 'nothing'}: principal "
+                    f"{'ok' if r['principal_correct'] else 'WRONG'}"
+                    + ("" if r["secondary_found"] is None else
+                       f", secondary {'found' if r['secondary_found'] else 'missed'}")
+                    + (f", false {','.join(r['false_findings'])}" if r["false_findings"] else "")
+                    + f", excess {r['final_excess_over_noise']:.2f} {r['outcome']}")
+            print(f"[{i}/{len(todo)}] {r['source']:8s} {r['case']:45s} {r['building']:9s} seed {r['seed']}: {what} "
+                  f"({r['wall_time_s']:.0f} s)", flush=True)
+    s = summarize_layout(a.out, cases, sources)
+    atomic_write_json(a.out / "layout" / "summary.json", s)
+    print(f"\n{'source/case':55s} cases n/g err principal secondary false excess>3 unexplained|>3")
+    for k, v in s["per_case"].items():
+        print(f"{k:55s} {v['cases']:5d} {v['not_generated']:3d} {v['errors']:3d} "
+              f"{_fmt(v['principal_correct_rate']):>9s} {_fmt(v['secondary_found_rate']):>9s} "
+              f"{v['with_false_findings']:5d} {v['excess_over_noise_gt3']:8d} {_fmt(v['unexplained_reported_rate']):>13s}")
+    for src, v in s["per_source"].items():
+        print(f"{src}: {v['cases']} cases; principal correct {_fmt(v['principal_correct_rate'])}, secondary found "
+              f"{_fmt(v['secondary_found_rate'])}, false findings on none {_fmt(v['false_finding_rate_on_none'])}, "
+              f"unexplained reported when excess > 3: {_fmt(v['unexplained_reported_rate'])} "
+              f"({v['excess_over_noise_gt3']} cases)")
+    print(f"summary: {a.out / 'layout' / 'summary.json'}")
+    return 0
+
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -110,8 +308,19 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("out/diagnose_sweep"))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--tests", type=int, default=3, help="release tests per case")
-    ap.add_argument("--duration", type=float, default=10.0, help="s per test")
+    ap.add_argument("--duration", type=float, default=None, help="s per test (default 10; layout mode 20)")
+    ap.add_argument("--layout", action="store_true", help="per-bearing cases under real-data conditions")
+    ap.add_argument("--rate", type=float, default=200.0, help="layout mode: sampling rate, Hz")
+    ap.add_argument("--nominal", default="0.05,0.10", help="layout mode: range lo,hi of the documented values' "
+                    "relative errors")
+    ap.add_argument("--pairs", nargs="?", const="default", default="",
+                    help="layout mode: primary+secondary cases, 'default' (layouts.PAIRS) or a+b,c+d")
+    ap.add_argument("--rounds", type=int, default=3, help="layout mode: DiagnoseOptions.max_rounds")
     a = ap.parse_args(argv)
+    if a.layout:
+        return layout_main(a)
+    if a.duration is None:
+        a.duration = 10.0
     effects = [e for e in a.effects.split(",") if e]
     sources = [s for s in a.sources.split(",") if s]
     todo = []  # draw-major order: an interrupted sweep has every effect and source covered evenly

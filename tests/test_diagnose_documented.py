@@ -8,6 +8,7 @@ k2, u_y, viscous coefficient); friction and u_B are documented exactly.  Two 5 s
 at 100 Hz with 2 % noise and channel offsets (drakeiso.validation.synth.write_case).
 """
 import copy
+import math
 import dataclasses as dc
 import json
 
@@ -173,7 +174,8 @@ def test_documented_baseline_keeps_documented_physics():
     layout.isolation.bearings[0].hysteresis.k0_N_per_m *= 2.0  # a documented difference within the group
     ctx = _ctx(layout, fps_path)
     doc = baseline(layout, ctx)
-    assert set(doc.named()) == {"k0_scale", "k1_scale", "k2_scale", "u_y_scale", "c_scale"}
+    assert set(doc.named()) == {"k0_scale", "k1_scale", "k2_scale", "u_y_scale", "c_scale", "k0_centre_y",
+                                "k1_centre_y", "k_stick_scale"}
     assert all(b.friction.friction_force_N == SLIDER_FORCE_N for b in doc.spec.isolation.bearings if b.friction)
     v = doc.values.copy()
     v[[p.name for p in doc.params].index("k0_scale")] = 1.5
@@ -188,6 +190,44 @@ def test_documented_baseline_keeps_documented_physics():
     assert len(free.spec.isolation.bearings) == 6
     assert [b.friction.model for b in free.spec.isolation.bearings if b.friction] == ["none", "none"]
     model_from_spec(free.spec, fps_path)
+
+
+def test_layout_calibration_moves_the_centres_of_stiffness_and_the_stick_stiffness():
+    """On a layout the documented baseline also calibrates, per rubber group, the centre of
+    k0 and of k1 across the releases (``k0_centre_y``, ``k1_centre_y``, m) and, per slider
+    group, the stick stiffness (``k_stick_scale``).  A centre coordinate e moves the model's
+    centre of stiffness Σk_i·y_i/Σk_i by exactly e and keeps Σk_i; its bound is
+    3·(0.1/√3)·√(Σk_i²(y_i − ȳ)²)/Σk_i; the stick stiffness the file leaves at 0 is written
+    out as the model's default and the factor multiplies it."""
+    from drakeiso.diagnose.problem import apply_paths
+    from drakeiso.io.model_file import model_from_spec
+
+    layout = block_layout()
+    layout.isolation.bearings[0].hysteresis.k0_N_per_m *= 2.0  # documented bearings of unequal stiffness
+    layout.isolation.bearings[1].position_m = [3.5, -1.0]
+    path = BUILDINGS["fps_block"]
+    doc = baseline(layout, _ctx(layout, path))
+    names = [p.name for p in doc.params]
+    default = model_from_spec(layout, path).bearings
+    ks_default = [b.friction.k_stick_N_per_m for b in default if b.hysteresis is None]
+    assert [b.friction.stick_stiffness_N_per_m for b in doc.spec.isolation.bearings[4:]] == ks_default
+    rubber = [b for b in layout.isolation.bearings if b.hysteresis is not None]
+    y = np.array([b.position_m[1] for b in rubber])
+    for q in ("k0", "k1"):
+        k = np.array([getattr(b.hysteresis, f"{q}_N_per_m") for b in rubber])
+        arm = y - np.sum(k * y) / np.sum(k)
+        p = doc.params[names.index(f"{q}_centre_y")]
+        assert p.upper == pytest.approx(-p.lower) == pytest.approx(
+            3 * 0.1 / math.sqrt(3) * math.sqrt(np.sum((k * arm) ** 2)) / np.sum(k), rel=1e-12)
+        v = doc.values.copy()
+        v[names.index(f"{q}_centre_y")] = e = 0.8 * p.upper
+        v[names.index("k_stick_scale")] = 3.0
+        m = model_from_spec(apply_paths(doc.spec, doc.params, v), path).bearings
+        k_new = np.array([getattr(b.hysteresis, q) for b in m if b.hysteresis is not None])
+        assert np.sum(k_new) == pytest.approx(np.sum(k), rel=1e-12)
+        assert np.sum(k_new * y) / np.sum(k_new) - np.sum(k * y) / np.sum(k) == pytest.approx(e, rel=1e-9)
+        assert [b.friction.k_stick_N_per_m for b in m if b.hysteresis is None] == pytest.approx(
+            [3.0 * ks for ks in ks_default], rel=1e-12)
 
 
 def test_cli_baseline_option(tmp_path, monkeypatch, capsys):
@@ -259,3 +299,57 @@ def test_answer_and_report_name_an_accepted_removal(tmp_path):
     assert "accepted by the removal rule" in rep and REMOVAL_RULE in rep
     d.findings = [dc.replace(rem, kind="extension", effect="coulomb_friction")]
     assert d.answer.startswith("The data show that the model misses `coulomb_friction`")
+
+
+def _layout_case(tmp_path, building, seed=1, duration_s=6.0):
+    """A building documented bearing by bearing, every rubber value 5–10 % off per bearing
+    and quantity, nothing hidden (drakeiso.validation.layouts; drakeiso data, two releases
+    at 100 Hz, 2 % noise, the transverse channels' noise at 2 % of the median channel RMS,
+    offsets)."""
+    from drakeiso.validation.layouts import draw_layout_case, write_layout_case
+
+    case = draw_layout_case(building, ("none",), seed, n_tests=2, duration_s=duration_s, rate_hz=100.0)
+    return write_layout_case(case, tmp_path / building, "drake")
+
+
+def _calibrated(model, data, drop=()):
+    """The documented baseline fitted as the diagnosis fits it (its starts, 12 LM
+    iterations), without the coordinates whose names start with ``drop``; returns the
+    excess of its residual over the noise power."""
+    import dataclasses as dc
+
+    from drakeiso.diagnose.ladder import BASELINE_POLISH, baseline_starts
+    from drakeiso.diagnose.outcome import of_fit
+    from drakeiso.diagnose.problem import Fitter
+
+    spec, _, ds = load_inputs(model, data)
+    rung = baseline(spec, Context.of(spec, ds, model))
+    keep = [i for i, p in enumerate(rung.params) if not p.name.startswith(tuple(drop) or "\0")]
+    rung = dc.replace(rung, params=[rung.params[i] for i in keep], values=rung.values[keep])
+    f = Fitter(rung, model, ds, 0.001)
+    starts = baseline_starts(rung)
+    fit = f.fit(starts=starts, polish=BASELINE_POLISH if starts else 0, max_iter=12)
+    return of_fit(f, fit)["excess_over_noise"]
+
+
+@pytest.mark.integration
+def test_per_bearing_errors_need_the_centres_of_stiffness(tmp_path):
+    """frame3's four diaphragms on 8 rubber bearings and 6 sliders, each bearing documented
+    with its own errors: the calibrated baseline leaves the residual within 1.5× the noise
+    power, and the same fit without the centre-of-stiffness coordinates does not (the
+    errors turn the building, which group factors cannot follow).  Measured: 0.98 and 4.0."""
+    model, data = _layout_case(tmp_path, "frame3")
+    assert _calibrated(model, data) <= 1.5
+    assert _calibrated(model, data, drop=("k0_centre", "k1_centre")) > 1.5
+
+
+@pytest.mark.integration
+def test_calibrated_only_diagnosis_of_a_new_geometry_is_none(tmp_path):
+    """models/office5 (a base slab and five storeys, stiffness and mass off-centre, 10 rubber
+    bearings and 6 sliders), documented bearing by bearing with 5–10 % errors, nothing
+    hidden: the diagnosis's baseline is within 1.5× the noise power and nothing is
+    accepted (outcome ``none``).  Measured: 0.85 (1.84 without the centres of stiffness)."""
+    model, data = _layout_case(tmp_path, "office5")
+    diag = Diagnoser(DiagnoseOptions(max_rounds=1, max_candidates=1), log=None).fit(model, data)
+    assert diag.baseline["excess_over_noise"] <= 1.5, diag.baseline["residual"]["text"]
+    assert diag.outcome == "none", [(f.effect, f.accepted, f.gain) for f in diag.findings]

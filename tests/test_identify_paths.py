@@ -111,6 +111,22 @@ def test_factors_on_one_field_compound_and_diagnosis_shares_the_code(tmp_path):
     assert [b.friction.friction_force_N for b in out.isolation.bearings[2:]] == pytest.approx([3.0 * f for f in F0_N])
 
 
+def test_weighted_factor_path_multiplies_each_field_by_its_own_factor(tmp_path):
+    """``~a@w1;b@w2`` with value v: a ← a·(1 + v·w1), b ← b·(1 + v·w2); a part without a
+    weight is a one-line ValueError."""
+    from drakeiso.identify.params import model_fields
+
+    spec = load_model_spec(_model(tmp_path))
+    path = "~isolation.bearings[0].hysteresis.k0_N_per_m@0.25;isolation.bearings[1].hysteresis.k0_N_per_m@-0.125"
+    out = apply_paths(spec, [_param(path, -2.0, 2.0)], [0.4])
+    assert [b.hysteresis.k0_N_per_m for b in out.isolation.bearings[:2]] == pytest.approx(
+        [K0_N_PER_M[0] * 1.1, K0_N_PER_M[1] * 0.95], rel=1e-15)
+    assert [b.hysteresis.k0_N_per_m for b in spec.isolation.bearings[:2]] == list(K0_N_PER_M)
+    assert model_fields(spec, path)[0] == "~"
+    with pytest.raises(ValueError, match="needs '@weight'"):
+        model_fields(spec, "~isolation.bearings[0].hysteresis.k0_N_per_m")
+
+
 def test_star_expands_to_the_bearings_that_have_the_field(tmp_path):
     spec = load_model_spec(_model(tmp_path))
     got = expand_path(spec, "isolation.bearings[*].friction.friction_force_N")

@@ -57,7 +57,8 @@ from pathlib import Path
 import numpy as np
 
 from drakeiso.diagnose.evidence import Evidence, evidence
-from drakeiso.diagnose.ladder import BASELINES, EXTENSIONS, REMOVALS, REMOVED, Context, baseline, friction_level
+from drakeiso.diagnose.ladder import (BASELINE_POLISH, BASELINES, EXTENSIONS, REMOVALS, REMOVED, Context, baseline,
+                                      baseline_starts, friction_level)
 from drakeiso.diagnose import outcome as _outcome
 from drakeiso.bearings import registry
 from drakeiso.diagnose.problem import ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
@@ -79,6 +80,13 @@ class DiagnoseOptions:
     always_fit_score: float = 0.5
     max_rounds: int = 3
     max_iter: int = 6
+    """Levenberg–Marquardt iterations of a candidate's fit (it stops earlier at a relative
+    cost change below 1e-4)."""
+    baseline_max_iter: int = 12
+    """LM iterations of the baseline fit.  Every candidate starts from it, and a layout's
+    calibration has many coordinates.  Measured on the calibrated-only block of
+    tests/test_diagnose_documented.py (10 coordinates): after 6 iterations u_y was 2.1 % off
+    the truth and the stick factor 37 %; LM converged after 10, at 1.0 % (3 SE) and 1.5 %."""
     search_generations: int = 10
     """CMA-ES generations (population 8) before LM when fitting a candidate extension (an
     extension may ask for more: ladder.Extension.search)."""
@@ -303,14 +311,14 @@ class Diagnoser:
         atomic_write_bytes(path, pickle.dumps(value))
         return value
 
-    def _fit(self, rung, starts=None, search=0, polish=0, groups=1):
+    def _fit(self, rung, starts=None, search=0, polish=0, groups=1, max_iter=None):
         f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s, starts))
+        max_iter = self.o.max_iter if max_iter is None else max_iter
 
         def run():
-            r = f.fit(starts=starts, max_iter=self.o.max_iter, search_generations=search, polish=polish,
-                      groups=groups)
+            r = f.fit(starts=starts, max_iter=max_iter, search_generations=search, polish=polish, groups=groups)
             return r, f.simulations
-        r, n = self._cached(self._key("fit", rung, starts, (search, polish, groups)), run)
+        r, n = self._cached(self._key("fit", rung, starts, (search, polish, groups, max_iter)), run)
         self.simulations += n
         return f, r
 
@@ -441,7 +449,9 @@ class Diagnoser:
         if ss.stiffness_file:  # the documented condensed superstructure: the flexible rung's nominal start
             self.nominal.update(lambda_k=ss.lambda_k, lambda_c=ss.lambda_c if ss.lambda_c > 0 else 0.01)
         self.log(f"baseline: {rung.description}; fitting {len(rung.params)} coordinates")
-        fitter, fit = self._fit(rung)
+        starts = baseline_starts(rung)
+        fitter, fit = self._fit(rung, starts=starts, polish=BASELINE_POLISH if starts else 0,
+                                max_iter=self.o.baseline_max_iter)
         ho = self._held_out(fitter, fit)
         self.log(f"baseline NRMSE {fit.nrmse:.4f} (held out {_nrmse(ho):.4f}), {self.simulations} simulations")
         return Candidate(None, fitter, fit, ho, screened=True)
@@ -604,6 +614,8 @@ def _unit(p) -> str:
         return "deg"
     if path.startswith("*"):  # a factor on documented values
         return "-"
+    if path.startswith("~"):  # a centre-of-stiffness shift (drakeiso.diagnose.ladder._centre_shifts)
+        return "m"
     for suffix, unit in (("_force_N", "N"), ("_Hz", "Hz"), ("_N_per_m", "N/m"), ("_m_s", "m/s"), ("_m", "m"), ("_m[", "m"),
                          ("lambda_k", "-"), ("lambda_c", "s"), ("mu", "-"), ("slow_to_fast", "-"),
                          ("initial_displacement", "m")):

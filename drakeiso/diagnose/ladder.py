@@ -85,7 +85,8 @@ import numpy as np
 from drakeiso.diagnose.problem import ORIENTATION, Rung
 from drakeiso.errors import InputError
 from drakeiso.identify.params import TEST_U0_PATH, Parameter
-from drakeiso.io.model_file import FrictionSpec, HysteresisSpec, bearing_groups, group_bearings, model_from_spec
+from drakeiso.io.model_file import (FrictionSpec, HysteresisSpec, bearing_groups, group_bearings, model_from_spec,
+                                    resolve_friction)
 
 EFFECTS = ("none", "superstructure_flexibility", "torsion", "coulomb_friction", "trilinear_hysteresis",
            "large_deformation", "velocity_dependent_friction", "sensor_orientation")
@@ -271,6 +272,11 @@ def documented_baseline(file_spec, ctx: Context) -> Rung:
     spec = copy.deepcopy(file_spec)
     for i, b in enumerate(spec.isolation.bearings):
         b.name = _bearing_name(b, i)  # extensions and removals find the file's bearings by name
+        if _is_slider(b) and not b.friction.stick_stiffness_N_per_m and friction_level(b.friction) > 0:
+            # the model's default stick stiffness written out, so that a factor can move it
+            law = resolve_friction(ctx.model_path or spec.name, f"isolation.bearings[{i}].friction", b.friction,
+                                    b.hysteresis.k0_N_per_m if b.hysteresis is not None else None)
+            b.friction.stick_stiffness_N_per_m = law.k_stick_N_per_m
     params = documented_calibration(spec, ctx) + _u0_params(ctx)
     return Rung(spec, params, np.array([p.initial for p in params]), (), "the model as documented, calibrated")
 
@@ -281,7 +287,110 @@ def documented_calibration(spec, ctx: Context) -> list:
     branches, yield displacements and viscous coefficients, and its pendulum radii."""
     if spec.isolation.lumped is not None:
         return _lumped_calibration(spec.isolation.lumped)
-    return _rubber_scales(spec, ctx, documented=True) + _viscous_scales(spec, ctx) + _fps_radii(spec, ctx)
+    return (_rubber_scales(spec, ctx, documented=True) + _centre_shifts(spec, ctx) + _viscous_scales(spec, ctx)
+            + _stick_scales(spec, ctx) + _fps_radii(spec, ctx))
+
+
+NOMINAL_TOLERANCE = 0.10
+"""Relative error of a bearing's documented stiffness that the calibration allows for
+(-): each bearing's k0, k1 within ±NOMINAL_TOLERANCE of its documented value, drawn
+independently (uniform), as a manufacturer's tolerance reads.  It bounds
+:func:`_centre_shifts`."""
+
+CENTRE_SHIFT_SIGMAS = 3.0
+"""Bound of a centre-of-stiffness shift in standard deviations of the shift that
+independent uniform errors within NOMINAL_TOLERANCE give (-)."""
+
+
+def _centre_shifts(spec, ctx) -> list:
+    """Per rubber group (≥ 2 bearings spread across the releases) one shift ``k0_centre_<a>``
+    and one ``k1_centre_<a>`` (m) of the centre of its k0 and k1 along the plan axis a perpendicular
+    to the releases, keeping Σk: bearing i's k is multiplied by 1 + e·w_i with
+    w_i = (a_i − ā)·Σk/Σk_j(a_j − ā)² (1/m), ā = Σk_i a_i/Σk the documented centre, so that
+    the centre moves by exactly e and Σk_i w_i = 0.  Why: bearings documented a few per
+    cent off, each by its own error, move the layout's centre of stiffness, and the
+    release then turns the building; group scales alone cannot follow that.  Bounds:
+    |e| ≤ CENTRE_SHIFT_SIGMAS·(NOMINAL_TOLERANCE/√3)·√(Σk_i²(a_i − ā)²)/Σk (the spread of
+    the shift under the documented tolerance) and 1 + e·w_i ≥ 0.1.  The k1 shift carries
+    the k2 of BHM bearings with it (their k2/k1 stays)."""
+    d = ctx.release_direction
+    a = int(np.argmax(np.abs([-d[1], d[0]])))  # plan axis across the releases
+    bs = spec.isolation.bearings
+    parts = ctx.partition("none", _is_rubber)
+    out = []
+    for label, idx in parts:
+        js = [j for j in (_rung_index(spec, ctx, i) for i in idx) if j is not None]
+        pos = np.array([bs[j].position_m[a] for j in js], float)
+        if len(js) < 2 or np.ptp(pos) <= 1e-9 * max(1.0, float(np.max(np.abs(pos)))):
+            continue
+        for q in ("k0", "k1"):
+            k = np.array([getattr(bs[j].hysteresis, f"{q}_N_per_m") for j in js], float)
+            if not np.all(k > 0):
+                continue
+            centre = float(np.sum(k * pos) / np.sum(k))
+            arm = pos - centre
+            w = arm * np.sum(k) / np.sum(k * arm ** 2)
+            bound = min(CENTRE_SHIFT_SIGMAS * NOMINAL_TOLERANCE / math.sqrt(3.0)
+                        * math.sqrt(float(np.sum((k * arm) ** 2))) / float(np.sum(k)), 0.9 / float(np.max(np.abs(w))))
+            fields = [f"isolation.bearings[{j}].hysteresis.{q}_N_per_m@{float(wi)!r}" for j, wi in zip(js, w)]
+            if q == "k1":
+                fields += [f"isolation.bearings[{j}].hysteresis.k2_N_per_m@{float(wi)!r}" for j, wi in zip(js, w)
+                           if not _thm_bearing(bs[j]) and bs[j].hysteresis.k2_N_per_m]
+            out.append(P(f"{q}_centre_{'xy'[a]}" + _label(parts, label), "~" + ";".join(fields), -bound, bound, 0.0))
+    return out
+
+
+def _thm_bearing(b) -> bool:
+    return b.hysteresis.model.strip().lower() in ("thm", "trilinear")
+
+
+STICK_SCALE_BOUNDS = (0.03, 30.0)
+"""Bounds of a slider group's stick-stiffness factor (-).  The stick stiffness is a
+modelling choice more than a documented value: OpenSees's flat sliders default to
+1000 × a reference stiffness, drakeiso's to 1000·F/(0.1 m) (drakeiso.io.model_file), and on
+the four-diaphragm building of scripts/bench_diagnose_building.py the two differ by 14×."""
+
+
+STICK_SCAN = (0.1, 0.3, 1.0, 3.0, 10.0, 30.0)
+"""Starting values of the stick-stiffness factors of a baseline fit (-, all groups alike).
+The objective is multi-modal in them: the sliders' stick–slip transients ring at the stick
+frequency, and a start off by a few times locks onto another phase.  Measured on two 8 s
+OpenSees releases of scripts/bench_diagnose_building.py's building (OpenSees's stick
+stiffness 14.2× the model's default): LM from factor 1 ended at 4.0 with the residual
+1.58× the noise power (base channels 28×); from 14.2 at 1.14× (every channel ≤ 3×)."""
+
+BASELINE_POLISH = 3
+"""Starts of the scan that get two LM iterations before the best is continued."""
+
+
+def baseline_starts(rung: Rung) -> list | None:
+    """Starting vectors of a baseline fit: the rung's values with every ``k_stick_scale``
+    set to each of STICK_SCAN (None when the rung has no stick-stiffness coordinate)."""
+    idx = [i for i, p in enumerate(rung.params) if _matches(p.name, "k_stick_scale*")]
+    if not idx:
+        return None
+    out = []
+    for f in STICK_SCAN:
+        v = np.array(rung.values, float)
+        for i in idx:
+            v[i] = min(max(f, rung.params[i].lower), rung.params[i].upper)
+        out.append(v)
+    return out
+
+
+def _stick_scales(spec, ctx) -> list:
+    """Per slider group one factor ``k_stick_scale`` (log within STICK_SCALE_BOUNDS) on the
+    stick stiffnesses (N/m) of its sliders with friction; documented ratios kept."""
+    parts = ctx.partition("none", _is_slider)
+    out = []
+    for label, idx in parts:
+        js = [j for j in (_rung_index(spec, ctx, i) for i in idx) if j is not None
+              and friction_level(spec.isolation.bearings[j].friction) > 0
+              and spec.isolation.bearings[j].friction.stick_stiffness_N_per_m > 0]
+        if js:
+            out.append(P("k_stick_scale" + _label(parts, label),
+                         "*" + _tied(spec, js, "friction.stick_stiffness_N_per_m"), *STICK_SCALE_BOUNDS, 1.0, log=True))
+    return out
 
 
 def _lumped_calibration(L) -> list:
@@ -960,7 +1069,7 @@ def _strip_flexibility(spec):
 
 REMOVALS = {
     "coulomb_friction": Removal("coulomb_friction", "the documented friction", "friction → none",
-                                "u_d0|mu|mu_slow|slow_to_fast|v_ref|friction_scale*|F_slider*",
+                                "u_d0|mu|mu_slow|slow_to_fast|v_ref|friction_scale*|F_slider*|k_stick_scale*",
                                 has_friction, _strip_friction),
     "velocity_dependent_friction": Removal("velocity_dependent_friction",
                                            "the documented velocity dependence of friction", "μ(v) → Coulomb",

@@ -24,7 +24,11 @@ One parameter may set several fields (:func:`apply_paths`, :func:`model_fields`)
 - a leading ``*``: the value is a factor (dimensionless) on each field's documented value,
   so the ratios between the fields are kept (``*isolation.bearings[*].hysteresis.k0_N_per_m``:
   one stiffness scale for bearings of different stiffness); its bounds must be > 0;
-- a leading ``+``: the value is an offset added to each field's documented value.
+- a leading ``+``: the value is an offset added to each field's documented value;
+- a leading ``~``: each part is ``path@w`` with a weight w (1/unit of the value), and each
+  field is multiplied by (1 + value·w), so one value tilts a set of fields by different
+  amounts (drakeiso.diagnose.ladder uses it to move a bearing group's centre of stiffness
+  without changing its total stiffness).
 
 Every path is checked when the spec is loaded (unknown field or group, a field absent on
 a named bearing, a non-number, a factor on a field documented as 0, a factor with
@@ -268,8 +272,19 @@ _SELECTOR = re.compile(r"\[(\*|group=([^\]]*))\]")
 def path_operator(path: str) -> tuple:
     """(operator, parts) of a parameter path: operator ``*`` (factor), ``+`` (offset) or
     ``""`` (value), and the ``;``-separated paths after it."""
-    op = path[:1] if path[:1] in ("*", "+") else ""
+    op = path[:1] if path[:1] in ("*", "+", "~") else ""
     return op, [s.strip() for s in path[len(op):].split(";")]
+
+
+def weighted_fields(path: str) -> typing.List[typing.Tuple[str, float]]:
+    """[(concrete path, weight)] of a ``~`` path (module docstring): each part ``path@w``."""
+    out = []
+    for part in path_operator(path)[1]:
+        field, sep, w = part.rpartition("@")
+        if not sep:
+            raise ValueError(f"{part!r}: a weighted path ('~') needs '@weight' on every part")
+        out.append((field.strip(), float(w)))
+    return out
 
 
 def expand_path(spec, path: str) -> typing.List[str]:
@@ -325,6 +340,8 @@ def model_fields(spec, path: str, check: bool = True) -> tuple:
     """(operator, concrete paths) of a parameter path (module docstring); ValueError with a
     one-line reason if a field is missing or (``check``) not a number."""
     op, parts = path_operator(path)
+    if op == "~":
+        parts = [f for f, _ in weighted_fields(path)]
     out = []
     for part in parts:
         if not part:
@@ -342,13 +359,18 @@ def apply_paths(spec, params, values):
     A plain path sets each of its fields to the value; ``+`` adds the value to each field's
     value in the untouched original (e.g. an eccentricity added to every bearing's
     position); ``*`` multiplies each field's value in the spec as updated so far, so two
-    factors on one field compound (a stiffness scale times a k2/k1 ratio).  Per-test
+    factors on one field compound (a stiffness scale times a k2/k1 ratio); ``~``
+    multiplies each field ``path@w`` by (1 + value·w), also as updated so far.  Per-test
     (test.initial_displacement) and orientation (``orientation.``) parameters are left out."""
     base, spec = spec, copy.deepcopy(spec)
     for p, v in zip(params, values):
         if p.path == TEST_U0_PATH or p.path.startswith(ORIENTATION_PREFIX):
             continue
         op, fields = model_fields(base, p.path, check=False)
+        if op == "~":
+            for f, w in weighted_fields(p.path):
+                set_path(spec, f, float(get_path(spec, f)) * (1.0 + float(v) * w))
+            continue
         for f in fields:
             if op == "*":
                 set_path(spec, f, float(get_path(spec, f)) * float(v))

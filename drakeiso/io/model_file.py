@@ -681,7 +681,10 @@ FRICTIONLESS_STICK_STIFFNESS_N_PER_M = 1.0
 k_s·min(|e|, F_f/k_s)·e/|e| is 0 for every k_s > 0, and a small one adds no fast mode."""
 
 
-def _resolve_friction(file, field, f: FrictionSpec, k0_ref: float | None) -> Friction:
+def resolve_friction(file, field, f: FrictionSpec, k0_ref: float | None) -> Friction:
+    """The checked friction law of ``f`` (InputError naming ``file`` and ``field``
+    otherwise), with u_d0/r_d0 turned into forces by ``k0_ref`` (N/m, the hysteresis k0 of
+    the same bearing or device, or None) and the default stick stiffness resolved."""
     model = f.model.strip().upper()
     if model not in ("CCFM", "LCFM", "NONE"):
         raise InputError(file, f"{field}.model", f"unknown friction model {f.model!r} (CCFM, LCFM, none)")
@@ -825,7 +828,7 @@ def _bearing(file, i, b: BearingSpec, names: set) -> Bearing:
     fld = f"isolation.bearings[{i}]"
     check_unique_name(file, fld, b.name or f"bearing{i}", names, "bearing")
     hyst = _resolve_hysteresis(file, f"{fld}.hysteresis", b.hysteresis, None) if b.hysteresis else None
-    fric = _resolve_friction(file, f"{fld}.friction", b.friction, hyst.k0 if hyst else None) \
+    fric = resolve_friction(file, f"{fld}.friction", b.friction, hyst.k0 if hyst else None) \
         if b.friction else None
     _nonneg(file, f"{fld}.viscous_N_s_per_m", b.viscous_N_s_per_m, MAX_DAMPING_N_S_PER_M, "N·s/m")
     if b.fps is not None:
@@ -912,7 +915,7 @@ def model_from_spec(spec: ModelSpec, path: Path) -> BuildingModel:
         hyst = _resolve_hysteresis(file, "isolation.lumped.hysteresis", L.hysteresis, total_mass) \
             if L.hysteresis else None
         k0 = hyst.k0 if hyst else None
-        fric = _resolve_friction(file, "isolation.lumped.friction", L.friction, k0) if L.friction else None
+        fric = resolve_friction(file, "isolation.lumped.friction", L.friction, k0) if L.friction else None
         _nonneg(file, "isolation.lumped.viscous_damping_ratio", L.viscous_damping_ratio, 100.0, "")
         c = 2 * L.viscous_damping_ratio * math.sqrt(k0 * total_mass) if (k0 and L.viscous_damping_ratio) else 0.0
         _nonneg(file, "isolation.lumped.torsional_radius_m", L.torsional_radius_m, MAX_LENGTH_M, "m")

@@ -57,6 +57,12 @@ class HiddenCase:
     rate_hz: float
     noise: float
     orientation: dict  # channel -> true angle (rad) of its sensitive axis from the metadata
+    model_file: object = None  # file the specs' relative paths are read against (None: BUILDINGS[building])
+
+
+def _model_file(case: HiddenCase) -> Path:
+    """The model file a case's specs resolve their relative paths (stiffness_file) against."""
+    return Path(case.model_file) if case.model_file is not None else BUILDINGS[case.building]
 
 
 def _documented(building: str):
@@ -265,7 +271,7 @@ def simulate_truth(case: HiddenCase, source: str = "drake"):
     """Sensor accelerations (n, n_sensors) per test of the truth, and the sensor names."""
     from drakeiso.simulate import Excitation, simulate
     spec = perpendicular_sensors(case.truth)
-    model = model_from_spec(spec, BUILDINGS[case.building])
+    model = model_from_spec(spec, _model_file(case))
     dt = 1.0 / case.rate_hz
     out = []
     config = truth_config(model, dt)
@@ -288,7 +294,7 @@ def write_case(case: HiddenCase, out_dir, source: str = "drake"):
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model_path = out / "model.yaml"
-    _dump_spec(case.documented, model_path, BUILDINGS[case.building].parent)
+    _dump_spec(case.documented, model_path, _model_file(case).parent)
     names, runs = simulate_truth(case, source)
     real = [s.name for s in case.documented.sensors]
     rng = np.random.default_rng(10_000 + case.seed)

@@ -1,0 +1,345 @@
+"""Hidden-effect cases of buildings documented bearing by bearing
+(drakeiso.validation.layouts): the documentation's nominal errors, what each hidden effect
+changes, the office5 geometry's stiffness and the datasets both sources write.  No diagnosis
+runs here."""
+from __future__ import annotations
+
+import dataclasses as dc
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drakeiso.diagnose.core import load_inputs
+from drakeiso.io.dataset import load_dataset
+from drakeiso.io.model_file import load_model, load_model_spec, model_from_spec, read_stiffness_csv
+from drakeiso.validation import layouts, synth
+from drakeiso.validation.layouts import APPLICABLE, BUILDINGS, draw_layout_case, write_layout_case
+
+RUBBER_BUILDINGS = ("frame3", "solarino", "office5")
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _flat(obj, prefix=""):
+    """{dotted path: leaf value} of a spec."""
+    if dc.is_dataclass(obj):
+        obj = dc.asdict(obj)
+    out = {}
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            out.update(_flat(v, f"{prefix}.{k}" if prefix else k))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj):
+            out.update(_flat(v, f"{prefix}[{i}]"))
+    else:
+        out[prefix] = obj
+    return out
+
+
+def _changed(a, b) -> set:
+    fa, fb = _flat(a), _flat(b)
+    return {k for k in set(fa) | set(fb) if fa.get(k) != fb.get(k)}
+
+
+def _bearing_fields(paths) -> set:
+    """{(bearing index, field after the bearing)} of changed isolation.bearings paths."""
+    out = set()
+    for p in paths:
+        assert p.startswith("isolation.bearings["), p
+        i, rest = p[len("isolation.bearings["):].split("].", 1)
+        out.add((int(i), rest))
+    return out
+
+
+# ------------------------------------------------------------------------ documentation
+@pytest.mark.parametrize("building", RUBBER_BUILDINGS)
+def test_documented_rubber_values_off_by_nominal_per_bearing(building):
+    case = draw_layout_case(building, ("none",), seed=7)
+    base = layouts.truth_base(building)
+    assert not _changed(case.truth, base)  # nothing hidden: the truth is the building's own values
+    tb, db = case.truth.isolation.bearings, case.documented.isolation.bearings
+    rubber = [i for i, b in enumerate(tb) if b.hysteresis is not None]
+    assert len(rubber) >= 8
+    ratios = {}
+    for i in rubber:
+        pairs = [(tb[i].hysteresis.k0_N_per_m, db[i].hysteresis.k0_N_per_m, "k0"),
+                 (tb[i].hysteresis.k1_N_per_m, db[i].hysteresis.k1_N_per_m, "k1"),
+                 (tb[i].hysteresis.u_y_m, db[i].hysteresis.u_y_m, "u_y")]
+        if tb[i].viscous_N_s_per_m:
+            pairs.append((tb[i].viscous_N_s_per_m, db[i].viscous_N_s_per_m, "c"))
+        for t, d, q in pairs:
+            r = d / t - 1.0
+            assert 0.05 - 1e-12 <= abs(r) <= 0.10 + 1e-12, (building, i, q, r)
+            ratios.setdefault(q, []).append(r)
+        assert db[i].hysteresis.k1_N_per_m < db[i].hysteresis.k0_N_per_m
+    for q, r in ratios.items():  # bearings differ from one another, with both signs
+        assert np.ptp(r) > 0.02 and min(r) < 0 < max(r), (building, q, r)
+    # the calibration factors the ladder should find: the group means of truth/documented
+    for q, name in (("k0", "k0_scale"), ("k1", "k1_scale"), ("u_y", "u_y_scale")):
+        assert case.truth_params[name] == pytest.approx(np.mean([1 / (1 + r) for r in ratios[q]]), rel=1e-12)
+    # the sliders documented exactly, the plan and superstructure untouched
+    for i, b in enumerate(tb):
+        if b.friction is not None:
+            assert db[i].friction == b.friction
+        assert db[i].position_m == b.position_m
+    assert case.documented.superstructure == case.truth.superstructure
+    assert case.documented.floors == case.truth.floors
+
+
+def test_friction_nominal_and_fps_radius_documented_with_errors():
+    case = draw_layout_case("office5", ("none",), seed=4, friction_nominal=True)
+    tb, db = case.truth.isolation.bearings, case.documented.isolation.bearings
+    r = [db[i].friction.friction_force_N / b.friction.friction_force_N - 1 for i, b in enumerate(tb) if b.friction]
+    assert len(r) == 6 and all(0.05 - 1e-12 <= abs(v) <= 0.10 + 1e-12 for v in r)
+    fps = draw_layout_case("fps_block", ("none",), seed=4)
+    R_t = {b.fps.radius_m for b in fps.truth.isolation.bearings}
+    R_d = {b.fps.radius_m for b in fps.documented.isolation.bearings}
+    assert len(R_t) == len(R_d) == 1  # one radius, documented with one error
+    assert 0.05 <= abs(R_d.pop() / R_t.pop() - 1) <= 0.10
+    assert 0.8 * 2.0 <= fps.truth_params["R"] <= 1.25 * 2.0
+    assert all(0.6 * 0.22 * fps.truth_params["R"] <= u <= 1.4 * 0.22 * fps.truth_params["R"] for u in fps.u0_m)
+
+
+# ------------------------------------------------------------------------ hidden effects
+def _expect(effect, case, none):
+    """Assert the effect changed exactly its fields in the truth and the documentation."""
+    t, d = _changed(case.truth, none.truth), _changed(case.documented, none.documented)
+    tb = case.truth.isolation.bearings
+    sliders = {i for i, b in enumerate(tb) if b.friction is not None and b.fps is None}
+    rubber = {i for i, b in enumerate(tb) if b.hysteresis is not None}
+    tp = case.truth_params
+    if effect == "superstructure_flexibility":
+        assert t == {"superstructure.lambda_k", "superstructure.lambda_c"}
+        assert d == {"superstructure.model"} and case.documented.superstructure.model == "rigid"
+        assert case.truth.superstructure.model == "flexible"
+        assert 0.7 <= tp["lambda_k"] / none.truth.superstructure.lambda_k <= 1.3
+        assert 0.5 <= tp["lambda_c"] / max(none.truth.superstructure.lambda_c, 0.005) <= 1.5
+    elif effect == "torsion":
+        assert d == set()
+        assert t == {f"floors[{k}].center_of_mass_m[1]" for k in range(len(case.truth.floors))}
+        shift = {f.center_of_mass_m[1] - g.center_of_mass_m[1] for f, g in zip(case.truth.floors, none.truth.floors)}
+        s = shift.pop()
+        assert not shift or max(abs(v - s) for v in shift) < 1e-9
+        width = np.ptp([b.position_m[1] for b in tb])
+        assert 0.04 <= abs(s) / width <= 0.08 and tp["e_y"] == pytest.approx(-s)
+    elif effect == "coulomb_friction":
+        if sliders:
+            assert _bearing_fields(t) == {(i, "friction.friction_force_N") for i in sliders}
+            assert _bearing_fields(d) <= {(i, f) for i in sliders for f in ("friction.model", "friction.friction_force_N")}
+            assert all(case.documented.isolation.bearings[i].friction.model == "none" for i in sliders)
+            weight = sum(f.mass_kg for f in case.truth.floors) * case.truth.gravity_m_s2
+            total = sum(tb[i].friction.friction_force_N for i in sliders)
+            assert 0.005 <= total / weight <= 0.02
+            assert tp["F_slider"] == pytest.approx(total / len(sliders))
+        else:  # pendulum bearings: μ hidden, documented 0
+            assert _bearing_fields(t) == {(i, "fps.mu") for i in range(len(tb))} and d == set()
+            assert 0.02 <= tp["mu"] <= 0.05
+    elif effect == "velocity_dependent_friction":
+        assert d == set() or not sliders
+        if sliders:
+            assert _bearing_fields(t) == {(i, f) for i in sliders
+                                          for f in ("friction.slow_to_fast", "friction.velocity_scale_m_s")}
+            assert all(0.25 <= tb[i].friction.slow_to_fast <= 0.45 for i in sliders)
+    elif effect == "trilinear_hysteresis":
+        assert d == set()
+        assert _bearing_fields(t) == {(i, f) for i in rubber
+                                      for f in ("hysteresis.model", "hysteresis.k2_N_per_m", "hysteresis.u_B_m")}
+        for i in rubber:
+            h = tb[i].hysteresis
+            assert h.model == "THM" and 0.45 <= h.k2_N_per_m / h.k1_N_per_m <= 0.7
+            assert 0.45 <= h.u_B_m / max(case.u0_m) <= 0.7 and h.u_B_m > h.u_y_m
+    elif effect == "sensor_orientation":
+        assert t == set() and d == set()
+        (c, phi), = case.orientation.items()
+        assert abs(abs(phi) - math.pi) < 1e-12 or abs(abs(phi) - math.pi / 2) < 1e-12
+    elif effect == "large_deformation":
+        assert d == set() and _bearing_fields(t) == {(i, "fps.model") for i in range(len(tb))}
+        assert {b.fps.model for b in tb} == {"LDM"}
+        assert {b.fps.model for b in case.documented.isolation.bearings} == {"SDM"}
+    else:
+        raise AssertionError(effect)
+
+
+@pytest.mark.parametrize("building", ("frame3", "solarino", "office5", "fps_block"))
+def test_each_hidden_effect_changes_what_it_should(building):
+    none = draw_layout_case(building, ("none",), seed=11)
+    for effect in APPLICABLE[building]:
+        if effect == "none":
+            continue
+        case = draw_layout_case(building, (effect,), seed=11)
+        assert case.u0_m == none.u0_m
+        _expect(effect, case, none)
+        model_from_spec(case.truth, case.model_file)  # both specs are valid model files
+        model_from_spec(case.documented, case.model_file)
+
+
+def test_pair_hides_both_effects():
+    none = draw_layout_case("frame3", ("none",), seed=5)
+    pair = draw_layout_case("frame3", ("torsion", "coulomb_friction"), seed=5)
+    assert pair.effects == ("torsion", "coulomb_friction")
+    assert {"e_y", "F_slider"} <= set(pair.truth_params)
+    changed = _changed(pair.truth, none.truth)
+    assert any(p.startswith("floors[") for p in changed) and any("friction_force_N" in p for p in changed)
+    assert {b.friction.model for b in pair.documented.isolation.bearings if b.friction} == {"none"}
+
+
+@pytest.mark.parametrize("args, words", [
+    (("tower9", ("none",)), "unknown building"),
+    (("frame3", ("warp_drive",)), "unknown effect"),
+    (("frame3", ("large_deformation",)), "cannot be hidden"),
+    (("fps_block", ("trilinear_hysteresis",)), "cannot be hidden"),
+    (("solarino", ("coulomb_friction", "velocity_dependent_friction")), "refines"),
+    (("office5", ("torsion", "torsion")), "twice"),
+])
+def test_bad_input_one_line(args, words):
+    with pytest.raises(ValueError) as e:
+        draw_layout_case(*args)
+    assert words in str(e.value) and "\n" not in str(e.value)
+
+
+def test_bad_nominal_and_source(tmp_path):
+    with pytest.raises(ValueError, match="nominal"):
+        draw_layout_case("frame3", nominal=(0.2, 0.1))
+    with pytest.raises(ValueError, match="unknown source"):
+        write_layout_case(draw_layout_case("frame3"), tmp_path, "matlab")
+
+
+# ------------------------------------------------------------------------ office5 geometry
+def test_office5_stiffness_physical():
+    spec = layouts.truth_base("office5")
+    K = read_stiffness_csv(Path(spec.superstructure.stiffness_file), "office5", "stiffness_file")
+    assert np.allclose(K, K.T, rtol=0, atol=1e-9 * np.abs(K).max())
+    assert np.allclose(K, layouts.office5_stiffness(), rtol=1e-15, atol=1e-6)  # the CSV is the generator's
+    n = len(spec.floors)
+    com = np.array([f.center_of_mass_m for f in spec.floors])
+    # rigid-body modes: translations and a rotation about the origin store no energy
+    for r in (np.tile([1.0, 0, 0], n), np.tile([0, 1.0, 0], n),
+              np.concatenate([[-c[1], c[0], 1.0] for c in com])):
+        assert np.abs(K @ r).max() < 1e-9 * np.abs(K).max() * np.abs(r).max()
+    mass = np.concatenate([[f.mass_kg, f.mass_kg, f.rotational_inertia_kg_m2] for f in spec.floors])
+    s = 1 / np.sqrt(mass)
+    lam = np.linalg.eigvalsh(K * np.outer(s, s))
+    assert np.sum(np.abs(lam) < 1e-9 * lam[-1]) == 3 and lam[3] > 1e-3 * lam[-1]
+    # fixed base: positive definite, first mode of a 5-storey building, highest below 50 Hz
+    Kf, sf = K[3:, 3:], s[3:]
+    assert np.all(np.linalg.eigvalsh(Kf) > 0)
+    f = np.sqrt(np.linalg.eigvalsh(Kf * np.outer(sf, sf))) / (2 * np.pi)
+    assert 1.0 < f[0] < 4.0 and f[-1] < 50.0
+    # stiffness centres of an interior storey from the frames' shares (closed form)
+    kx, ky = layouts.OFFICE5_KX_N_PER_M, layouts.OFFICE5_KY_RATIO * np.array(layouts.OFFICE5_KX_N_PER_M)
+    i = 3 * 2  # floor "second": storeys 2 and 3 meet there
+    assert K[i, i] == pytest.approx(kx[1] + kx[2]) and K[i + 1, i + 1] == pytest.approx(ky[1] + ky[2])
+    y_cs = sum(y * w for y, w in layouts.OFFICE5_X_FRAMES)
+    x_cs = sum(x * w for x, w in layouts.OFFICE5_Y_FRAMES)
+    assert -K[i, i + 2] / K[i, i] == pytest.approx(y_cs - com[2, 1])  # -1.4 m: the south wall line
+    assert K[i + 1, i + 2] / K[i + 1, i + 1] == pytest.approx(x_cs - com[2, 0])
+    assert y_cs == pytest.approx(-1.4)
+
+
+def test_office5_isolated_frequency():
+    from drakeiso.modal import modal_analysis
+    m = load_model(BUILDINGS["office5"])
+    k0 = sum(b.hysteresis.k0 for b in m.bearings if b.hysteresis is not None)
+    f_rigid = math.sqrt(k0 / m.total_mass_kg) / (2 * math.pi)  # rigid superstructure on the k0 branch
+    f = modal_analysis(m).frequencies_hz
+    assert 0.9 * f_rigid < f[0] <= f_rigid * (1 + 1e-9)
+    assert f[3] > 2.0  # the first superstructure mode stays well above the isolation
+
+
+# ------------------------------------------------------------------------ datasets
+def _check_dataset(case, model_path, ds_path):
+    spec, model, ds = load_inputs(model_path, ds_path)
+    names = [s.name for s in case.documented.sensors]
+    info = json.loads((Path(ds_path).parent / "case.json").read_text())
+    assert len(ds.tests) == len(case.u0_m)
+    for t, u in zip(ds.tests, case.u0_m):
+        assert t.channel_names == names
+        assert t.sample_rate_hz == pytest.approx(case.rate_hz)
+        assert t.time_s[0] == 0.0 and t.time_s[-1] == pytest.approx(case.duration_s)
+        assert 0.9 * u <= t.initial_displacement_m <= 1.1 * u and t.initial_displacement_m != u
+    off = info["offset_m_s2"]
+    assert set(off) == set(names) and all(0.01 <= abs(v) <= 0.03 for v in off.values())
+    assert len({np.sign(v) for v in off.values()}) == 2
+    return ds, off
+
+
+def test_drake_source_dataset(tmp_path):
+    case = draw_layout_case("frame3", ("none",), seed=3, n_tests=2, duration_s=3.0, rate_hz=100.0)
+    model_path, ds_path = write_layout_case(case, tmp_path / "layout", "drake")
+    ds, off = _check_dataset(case, model_path, ds_path)
+    # the same truth without the offsets (synth writes it with the same noise): the
+    # difference is the drawn offset, exactly, on every channel and sample
+    _, plain = synth.write_case(case, tmp_path / "plain", "drake")
+    quiet = ["B1y", "R2y"]
+    assert layouts.quiet_channels(case.documented) == quiet
+    for t, p in zip(ds.tests, load_dataset(plain).tests):
+        diff = t.accelerations_m_s2 - p.accelerations_m_s2 - np.array([off[c] for c in t.channel_names])
+        loud = [i for i, c in enumerate(t.channel_names) if c not in quiet]
+        assert np.abs(diff[:, loud]).max() < 1e-12
+        # the transverse channels get the noise floor: noise x the median RMS of the others
+        floor = case.noise * np.median(np.sqrt(np.mean(p.accelerations_m_s2[:, loud] ** 2, axis=0)))
+        for c in quiet:
+            extra = diff[:, t.channel_names.index(c)]
+            assert np.std(extra) == pytest.approx(floor, rel=0.2)
+            assert np.std(p.channel(c)) < 0.3 * floor  # ... well above their own signal and synth's noise
+            assert t.channel(c).mean() == pytest.approx(off[c], abs=0.003)  # their mean is the offset
+
+
+def test_opensees_source_dataset(tmp_path):
+    pytest.importorskip("openseespy.opensees")
+    case = draw_layout_case("frame3", ("coulomb_friction",), seed=3, n_tests=2, duration_s=3.0, rate_hz=100.0)
+    model_path, ds_path = write_layout_case(case, tmp_path, "opensees")
+    ds, off = _check_dataset(case, model_path, ds_path)
+    truth = json.loads((tmp_path / "truth.json").read_text())
+    assert truth["settings"]["release_ramp_s"] == layouts.RELEASE_RAMP_S
+    assert truth["settings"]["antialias_hz"] == pytest.approx(40.0)  # 0.4 x the 100 Hz output rate
+    assert set(truth["settings"]["quiet"]) == {"B1y", "R2y"}
+    # the data come from the truth (sliders with friction), the documentation has none
+    assert all(b.get("friction", {}).get("F0_N", 1) > 0 for b in truth["bearings"] if "friction" in b)
+    doc = load_model_spec(model_path)
+    assert {b.friction.model for b in doc.isolation.bearings if b.friction is not None} == {"none"}
+    # the 1 s hold (building at rest): its mean is the drawn offset
+    held = load_dataset(ds_path, keep_pre_release=True)
+    for t in held.tests:
+        hold = t.accelerations_m_s2[t.time_s < 0.7 * layouts.HOLD_S]
+        assert np.allclose(hold.mean(axis=0), [off[c] for c in t.channel_names], rtol=0, atol=0.004)
+
+
+@pytest.mark.parametrize("building, effect", [("frame3", "velocity_dependent_friction"),
+                                              ("fps_block", "large_deformation")])
+def test_opensees_refuses_laws_it_does_not_model(tmp_path, building, effect):
+    pytest.importorskip("openseespy.opensees")
+    case = draw_layout_case(building, (effect,), seed=1, n_tests=1, duration_s=2.0, rate_hz=100.0)
+    with pytest.raises(NotImplementedError):
+        write_layout_case(case, tmp_path, "opensees")
+    assert not (tmp_path / "dataset.yaml").exists()
+
+
+# ------------------------------------------------------------------------ sweep scoring
+def _sweep():
+    spec = importlib.util.spec_from_file_location("diagnose_sweep", REPO / "scripts" / "diagnose_sweep.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_sweep_scoring():
+    sweep = _sweep()
+    F = lambda e, rd, gain, acc=True, kind="extension": type("F", (), dict(effect=e, round=rd, gain=gain,  # noqa: E731
+                                                                            accepted=acc, kind=kind))
+    # round 1: two accepted, the larger gain is applied; round 2: the secondary
+    found = [F("coulomb_friction", 1, 0.2), F("torsion", 1, 0.5), F("trilinear_hysteresis", 1, 0.9, acc=False),
+             F("coulomb_friction", 2, 0.1)]
+    s = sweep.score(("torsion", "coulomb_friction"), found, 1.1, "finding")
+    assert s["principal"] == "torsion" and s["principal_correct"] and s["secondary_found"]
+    assert s["false_findings"] == [] and not s["excess_over_noise_gt3"]
+    s = sweep.score(("none",), [F("flexibility", 1, 0.05, kind="removal")], 4.0, "unexplained")
+    assert not s["principal_correct"] and s["false_findings"] == ["unsupported:flexibility"]
+    assert s["excess_over_noise_gt3"] and s["unexplained_reported"]
+    s = sweep.score(("none",), [F("torsion", 1, 0.3, acc=False)], 0.9, "none")
+    assert s["principal_correct"] and s["principal"] == "none" and s["secondary_found"] is None
+    assert sweep.layout_seed(("none",), 0) != sweep.layout_seed(("torsion",), 0) != \
+        sweep.layout_seed(("torsion", "coulomb_friction"), 0)
