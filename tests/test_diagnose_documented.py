@@ -146,7 +146,9 @@ def test_documented_baseline_keeps_documented_physics():
     D = doc.spec.isolation.lumped
     assert doc.spec.superstructure.model == "flexible" and D.hysteresis.model == "THM"
     assert D.friction.u_d0_m == 0.003 and D.eccentricity_m == [0.0, 0.4]
-    assert doc.named() == pytest.approx({"f0": 0.60, "f1": 0.45, "f2": 0.35, "u_y": 0.012, "zeta": 0.02})
+    named = doc.named()
+    assert named.pop("release_ramp_s") < 1e-9  # an instant release to start from
+    assert named == pytest.approx({"f0": 0.60, "f1": 0.45, "f2": 0.35, "u_y": 0.012, "zeta": 0.02})
     s = baseline(spec, _ctx(spec, path), "stripped").spec
     assert s.superstructure.model == "rigid" and s.isolation.lumped.hysteresis.model == "BHM"
     assert s.isolation.lumped.friction is None and s.isolation.lumped.eccentricity_m == [0.0, 0.0]
@@ -164,7 +166,7 @@ def test_documented_baseline_keeps_documented_physics():
         b.fps.mu, b.fps.model = 0.04, "LDM"
     doc = baseline(fps, _ctx(fps, fps_path))
     assert all(b.fps.mu == 0.04 and b.fps.model == "LDM" for b in doc.spec.isolation.bearings)
-    assert doc.named() == pytest.approx({"R": 2.0})
+    assert {k: v for k, v in doc.named().items() if k != "release_ramp_s"} == pytest.approx({"R": 2.0})
     s = baseline(fps, _ctx(fps, fps_path), "stripped").spec
     assert all(b.fps.mu == 0.0 and b.fps.model == "SDM" for b in s.isolation.bearings)
     assert {k for k, r in REMOVALS.items() if r.applies(doc, _ctx(fps, fps_path))} == {"coulomb_friction",
@@ -175,7 +177,7 @@ def test_documented_baseline_keeps_documented_physics():
     ctx = _ctx(layout, fps_path)
     doc = baseline(layout, ctx)
     assert set(doc.named()) == {"k0_scale", "k1_scale", "k2_scale", "u_y_scale", "c_scale", "k0_centre_y",
-                                "k1_centre_y", "k_stick_scale"}
+                                "k1_centre_y", "k_stick_scale", "release_ramp_s"}
     assert all(b.friction.friction_force_N == SLIDER_FORCE_N for b in doc.spec.isolation.bearings if b.friction)
     v = doc.values.copy()
     v[[p.name for p in doc.params].index("k0_scale")] = 1.5

@@ -267,6 +267,51 @@ sensors:
 """
 
 
+def test_release_ramp_is_the_moving_average_of_the_instant_release():
+    """problem.release_ramp against closed forms: a step c (t ≥ 0) seen through a ramp of T
+    is c·min(t, T)/T; sin(ωt) is [cos(ω(t − T)) − cos(ωt)]/(ωT) for t ≥ T (to the
+    interpolation's dt²·ω/(8T) at each end); T = 0 leaves the response as it is."""
+    from drakeiso.diagnose.problem import release_ramp
+    dt, T, w = 1e-3, 0.0234, 2 * np.pi * 3.0
+    t = np.arange(0, 1.0, dt)
+    step = np.full((len(t), 2), [2.0, -1.0])
+    assert np.allclose(release_ramp(step, T, dt), np.minimum(t, T)[:, None] / T * [2.0, -1.0], atol=1e-12)
+    y = release_ramp(np.sin(w * t)[:, None], T, dt)[:, 0]
+    late = t >= T + dt
+    exact = (np.cos(w * (t - T)) - np.cos(w * t)) / (w * T)
+    # the integral interpolated linearly between samples: error ≤ dt²·ω/(8·T) at each end
+    assert np.max(np.abs(y[late] - exact[late])) < 2 * dt ** 2 * w / (8 * T)
+    assert release_ramp(step, 0.0, dt) is step
+
+
+def test_fitted_release_ramp_reads_opensees_ramped_releases(tmp_path):
+    """OpenSees releases of the block of test_residuals_leave_out_… with a 20 ms linear
+    release ramp: drakeiso's instant release seen through a 20 ms ramp
+    (problem.release_ramp) matches them to NRMSE < 0.01 (measured 0.0038), against 0.043
+    with no ramp and 0.050 with 30 ms."""
+    from drakeiso.validation.peers import opensees_available
+    if not opensees_available():
+        pytest.skip("openseespy.opensees cannot be imported")
+    from drakeiso.diagnose.problem import Residuals
+    from drakeiso.io.dataset import load_dataset
+    from drakeiso.io.model_file import load_model
+    from drakeiso.simulate import Excitation, simulate
+    from drakeiso.validation.opensees_data import make_opensees_release_dataset
+    path = tmp_path / "block.yaml"
+    path.write_text(BLOCK)
+    model = load_model(path)
+    man = make_opensees_release_dataset(path, tmp_path / "data", [(0.08, (1.0, 0.0))], duration_s=2.0,
+                                        antialias_hz=80.0, pre_release_s=0.5, release_ramp_s=0.02)
+    (t,) = load_dataset(man).tests
+    sim = simulate(model, Excitation.release(0.08, (1.0, 0.0)), (t.n_samples - 1) / t.sample_rate_hz,
+                   output_dt_s=1.0 / t.sample_rate_hz).sensor_accelerations_m_s2
+    pred = {t.name: sim[:, [model.sensor_names().index(c) for c in t.channel_names]]}
+    res = Residuals(load_dataset(man), {t.name: list(t.channel_names)}, set())
+    err = {T: res.nrmse(res.of(pred, {}, T)) for T in (0.0, 0.02, 0.03)}
+    assert err[0.02] < 0.01, err
+    assert err[0.0] > 5 * err[0.02] and err[0.03] > 5 * err[0.02], err
+
+
 def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
     """OpenSees-made releases (its own Newmark, an 80 Hz zero-phase anti-alias filter before
     200 Hz, no noise) of a block on four rubber bearings against drakeiso's simulation of

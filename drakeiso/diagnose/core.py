@@ -61,7 +61,7 @@ from drakeiso.diagnose.ladder import (BASELINE_POLISH, BASELINES, EXTENSIONS, RE
                                       baseline_starts, friction_level)
 from drakeiso.diagnose import outcome as _outcome
 from drakeiso.bearings import registry
-from drakeiso.diagnose.problem import ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
+from drakeiso.diagnose.problem import RELEASE_RAMP_PATH, ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
 from drakeiso.errors import InputError
 from drakeiso.io.atomic import atomic_write_bytes
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
@@ -616,6 +616,8 @@ def _unit(p) -> str:
         return "-"
     if path.startswith("~"):  # a centre-of-stiffness shift (drakeiso.diagnose.ladder._centre_shifts)
         return "m"
+    if path == RELEASE_RAMP_PATH:
+        return "s"
     for suffix, unit in (("_force_N", "N"), ("_Hz", "Hz"), ("_N_per_m", "N/m"), ("_m_s", "m/s"), ("_m", "m"), ("_m[", "m"),
                          ("lambda_k", "-"), ("lambda_c", "s"), ("mu", "-"), ("slow_to_fast", "-"),
                          ("initial_displacement", "m")):

@@ -82,7 +82,7 @@ import typing
 
 import numpy as np
 
-from drakeiso.diagnose.problem import ORIENTATION, Rung
+from drakeiso.diagnose.problem import ORIENTATION, RELEASE_RAMP_MAX_S, RELEASE_RAMP_PATH, Rung
 from drakeiso.errors import InputError
 from drakeiso.identify.params import TEST_U0_PATH, Parameter
 from drakeiso.io.model_file import (FrictionSpec, HysteresisSpec, bearing_groups, group_bearings, model_from_spec,
@@ -277,8 +277,14 @@ def documented_baseline(file_spec, ctx: Context) -> Rung:
             law = resolve_friction(ctx.model_path or spec.name, f"isolation.bearings[{i}].friction", b.friction,
                                     b.hysteresis.k0_N_per_m if b.hysteresis is not None else None)
             b.friction.stick_stiffness_N_per_m = law.k_stick_N_per_m
-    params = documented_calibration(spec, ctx) + _u0_params(ctx)
+    params = documented_calibration(spec, ctx) + _u0_params(ctx) + [_release_ramp()]
     return Rung(spec, params, np.array([p.initial for p in params]), (), "the model as documented, calibrated")
+
+
+def _release_ramp() -> Parameter:
+    """The release's duration T_r (s, 0–RELEASE_RAMP_MAX_S, one for all tests: the test
+    rig's), applied to the predictions (drakeiso.diagnose.problem.release_ramp)."""
+    return P("release_ramp_s", RELEASE_RAMP_PATH, 0.0, RELEASE_RAMP_MAX_S, 0.0)
 
 
 def documented_calibration(spec, ctx: Context) -> list:

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drakeiso.identify.params import IdentifyOptions, apply_paths  # noqa: F401 (apply_paths: drakeiso.diagnose.core, ladder)
+from drakeiso.identify.params import RELEASE_RAMP_PATH, IdentifyOptions, apply_paths  # noqa: F401 (apply_paths: drakeiso.diagnose.core, ladder)
 from drakeiso.identify.stage1 import DiagramProblem
 from drakeiso.io.model_file import SensorSpec, model_from_spec
 from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
@@ -139,6 +139,7 @@ class Residuals:
         self.channels = {k: list(v) for k, v in channels.items()}
         self.shadowed = set(shadowed)
         self.meas, self.scale, self.sigma, self.guard = {}, {}, {}, {}
+        self.rate_hz = {t.name: t.sample_rate_hz for t in dataset.tests}
         for t in dataset.tests:
             self.guard[t.name] = int(math.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9))
             y = t.accelerations_m_s2[:, [t.channel_names.index(c) for c in self.channels[t.name]]]
@@ -162,8 +163,9 @@ class Residuals:
         sh = [c for c in chans if c in self.shadowed]
         return p[:, :nc], {c: p[:, nc + j] for j, c in enumerate(sh)}
 
-    def oriented(self, pred: dict, angles: dict) -> dict:
-        """Predicted channels (n, nc) per test, each read along its corrected direction."""
+    def oriented(self, pred: dict, angles: dict, ramp_s: float = 0.0) -> dict:
+        """Predicted channels (n, nc) per test, each read along its corrected direction, and
+        seen through a release ramp of ``ramp_s`` s (:func:`release_ramp`)."""
         out = {}
         for k, p in pred.items():
             own, perp = self.split(k, p)
@@ -175,13 +177,13 @@ class Residuals:
                 if c in self.channels[k]:
                     i = self.channels[k].index(c)
                     y[:, i] = math.cos(phi) * own[:, i] + (math.sin(phi) * perp[c] if c in perp else 0.0)
-            out[k] = y
+            out[k] = release_ramp(y, ramp_s, 1.0 / self.rate_hz[k])
         return out
 
-    def of(self, pred: dict, angles: dict) -> dict:
+    def of(self, pred: dict, angles: dict, ramp_s: float = 0.0) -> dict:
         """Normalised residuals (n, nc) per test; invalid predictions give INVALID."""
         out = {}
-        for k, y in self.oriented(pred, angles).items():
+        for k, y in self.oriented(pred, angles, ramp_s).items():
             e = y[: len(self.meas[k])] - self.meas[k]
             if e.shape != self.meas[k].shape or not np.all(np.isfinite(e)) or np.max(np.abs(e)) > 1e6:
                 out[k] = np.full(self.meas[k].shape, INVALID)
@@ -202,6 +204,29 @@ class Residuals:
     def channel_nrmse(self, res: dict) -> dict:
         return {k: {c: float(v) for c, v in zip(self.channels[k], np.sqrt(np.mean(res[k] ** 2, axis=0)))}
                 for k in res}
+
+
+def release_ramp(y: np.ndarray, ramp_s: float, dt_s: float) -> np.ndarray:
+    """A release's response ``y`` (n, ...) sampled every ``dt_s`` s from the instant t = 0,
+    as seen when the holding force is released linearly over ``ramp_s`` = T_r s instead:
+    y_T(t) = (1/T_r)·∫_0^T_r y(t − s) ds with y = 0 before the release, the superposition
+    of instantaneous releases of the force's pieces (exact for a linear building, and the
+    reading here for the hysteretic one).  It delays the response by T_r/2 and attenuates
+    it by sinc(f·T_r).  T_r ≤ 1 µs: ``y`` itself.  Why: a test rig's release takes some
+    milliseconds; on OpenSees data made with a 20 ms ramp (frame3 layout, two 6 s releases
+    at 100 Hz) the calibrated baseline left 5.8× the noise power with an instantaneous
+    release, and 1.3× with the fitted ramp."""
+    if ramp_s <= 1e-6:
+        return y
+    t = np.arange(len(y)) * dt_s
+    flat = y.reshape(len(y), -1)
+    integral = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(0.5 * (flat[1:] + flat[:-1]) * dt_s, axis=0)])
+    earlier = np.stack([np.interp(t - ramp_s, t, integral[:, j], left=0.0) for j in range(flat.shape[1])], axis=1)
+    return ((integral - earlier) / ramp_s).reshape(y.shape)
+
+
+RELEASE_RAMP_MAX_S = 0.1
+"""Upper bound of the release-ramp coordinate of a documented baseline (s)."""
 
 
 RELEASE_GUARD_S = 0.015
@@ -320,8 +345,11 @@ class Fitter:
         chans = {t.name: [c for c in self.problem._channels(t) if not c.endswith(SHADOW)] for t in dataset.tests}
         self.res = Residuals(dataset, chans, {c[: -len(SHADOW)] for c in self.problem._shadowed})
         self.params = rung.params
-        self.sim_idx = [i for i, p in enumerate(self.params) if not p.path.startswith(ORIENTATION)]
-        self.out_idx = [i for i, p in enumerate(self.params) if p.path.startswith(ORIENTATION)]
+        post = [i for i, p in enumerate(self.params) if p.path.startswith(ORIENTATION) or p.path == RELEASE_RAMP_PATH]
+        self.sim_idx = [i for i in range(len(self.params)) if i not in post]
+        self.out_idx = post
+        """Coordinates applied to the predictions after the simulation (orientation, release
+        ramp): their Jacobian columns need no simulation."""
         self.simulations = 0
         self.newmark = isinstance(self.problem.config, NewmarkConfig)
         """True when the rung is stepped by the Newmark scheme (DIAGNOSIS_SCHEME)."""
@@ -331,7 +359,12 @@ class Fitter:
         return np.array([p.from_unit(v) for p, v in zip(self.params, x)])
 
     def _angles(self, values):
-        return {self.params[i].path[len(ORIENTATION):]: float(values[i]) for i in self.out_idx}
+        return {self.params[i].path[len(ORIENTATION):]: float(values[i]) for i in self.out_idx
+                if self.params[i].path.startswith(ORIENTATION)}
+
+    def _ramp(self, values) -> float:
+        """The release-ramp duration T_r (s) of ``values`` (0 without the coordinate)."""
+        return sum(float(values[i]) for i in self.out_idx if self.params[i].path == RELEASE_RAMP_PATH)
 
     def predict_units(self, xs):
         """Raw predictions for unit vectors xs (None where the candidate is invalid)."""
@@ -366,7 +399,7 @@ class Fitter:
     def residual_of(self, pred, values):
         if pred is None:
             return {k: np.full(self.res.meas[k].shape, INVALID) for k in self.res.tests}
-        return self.res.of(pred, self._angles(values))
+        return self.res.of(pred, self._angles(values), self._ramp(values))
 
     def jacobian(self, x, pred0, h=2e-3):
         """Forward differences in unit coordinates.  Per-test coordinates (u0 of each test)

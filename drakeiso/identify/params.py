@@ -262,6 +262,9 @@ def set_path(obj, path: str, value):
 
 
 TEST_U0_PATH = "test.initial_displacement"
+RELEASE_RAMP_PATH = "release.ramp_s"
+"""Path of the diagnosis's release-ramp coordinate (drakeiso.diagnose.problem.release_ramp),
+a correction of the predictions, not a model field: :func:`apply_paths` leaves it out."""
 ORIENTATION_PREFIX = "orientation."
 """Paths with this prefix are channel corrections of the diagnosis
 (drakeiso.diagnose.problem.ORIENTATION), not model fields: :func:`apply_paths` leaves them out."""
@@ -361,10 +364,11 @@ def apply_paths(spec, params, values):
     position); ``*`` multiplies each field's value in the spec as updated so far, so two
     factors on one field compound (a stiffness scale times a k2/k1 ratio); ``~``
     multiplies each field ``path@w`` by (1 + value·w), also as updated so far.  Per-test
-    (test.initial_displacement) and orientation (``orientation.``) parameters are left out."""
+    (test.initial_displacement), orientation (``orientation.``) and release-ramp
+    (RELEASE_RAMP_PATH) parameters are left out."""
     base, spec = spec, copy.deepcopy(spec)
     for p, v in zip(params, values):
-        if p.path == TEST_U0_PATH or p.path.startswith(ORIENTATION_PREFIX):
+        if p.path in (TEST_U0_PATH, RELEASE_RAMP_PATH) or p.path.startswith(ORIENTATION_PREFIX):
             continue
         op, fields = model_fields(base, p.path, check=False)
         if op == "~":
