@@ -215,13 +215,20 @@ def release_ramp(y: np.ndarray, ramp_s: float, dt_s: float) -> np.ndarray:
     it by sinc(f·T_r).  T_r ≤ 1 µs: ``y`` itself.  Why: a test rig's release takes some
     milliseconds; on OpenSees data made with a 20 ms ramp (frame3 layout, two 6 s releases
     at 100 Hz) the calibrated baseline left 5.8× the noise power with an instantaneous
-    release, and 1.3× with the fitted ramp."""
+    release, and 1.15× with the fitted ramp (22.7 ms).  The integral of the piecewise-linear
+    y is exact between samples, so that y_T → y as T_r → 0 (a ramp coordinate at its lower
+    bound has a smooth finite-difference column)."""
     if ramp_s <= 1e-6:
         return y
-    t = np.arange(len(y)) * dt_s
-    flat = y.reshape(len(y), -1)
+    n = len(y)
+    flat = y.reshape(n, -1)
     integral = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(0.5 * (flat[1:] + flat[:-1]) * dt_s, axis=0)])
-    earlier = np.stack([np.interp(t - ramp_s, t, integral[:, j], left=0.0) for j in range(flat.shape[1])], axis=1)
+    # ∫_0^q of the piecewise-linear y, exactly (so that y_T → y as T_r → 0)
+    q = np.arange(n) * dt_s - ramp_s
+    j = np.clip(np.floor(q / dt_s).astype(int), 0, n - 2)
+    s = (q - j * dt_s)[:, None]
+    earlier = integral[j] + flat[j] * s + (flat[j + 1] - flat[j]) * s ** 2 / (2 * dt_s)
+    earlier[q < 0] = 0.0
     return ((integral - earlier) / ramp_s).reshape(y.shape)
 
 
