@@ -284,15 +284,14 @@ def test_release_ramp_is_the_moving_average_of_the_instant_release():
     assert release_ramp(step, 0.0, dt) is step
 
 
-def test_fitted_release_ramp_reads_opensees_ramped_releases(tmp_path):
-    """OpenSees releases of the block of test_residuals_leave_out_… with a 20 ms linear
-    release ramp: drakeiso's instant release seen through a 20 ms ramp
-    (problem.release_ramp) matches them to NRMSE < 0.01 (measured 0.0038), against 0.043
-    with no ramp and 0.050 with 30 ms."""
+def _opensees_block(tmp_path, ramp_s=0.0):
+    """One OpenSees release of BLOCK (u0 0.08 m along x, 2 s after a 0.5 s hold, its own
+    Newmark, an 80 Hz zero-phase anti-alias filter, 200 Hz, no noise, a linear release
+    ramp of ``ramp_s`` s) and drakeiso's instant release of the same truth; returns (the
+    dataset, {test: drakeiso's predicted channels})."""
     from drakeiso.validation.peers import opensees_available
     if not opensees_available():
         pytest.skip("openseespy.opensees cannot be imported")
-    from drakeiso.diagnose.problem import Residuals
     from drakeiso.io.dataset import load_dataset
     from drakeiso.io.model_file import load_model
     from drakeiso.simulate import Excitation, simulate
@@ -301,12 +300,22 @@ def test_fitted_release_ramp_reads_opensees_ramped_releases(tmp_path):
     path.write_text(BLOCK)
     model = load_model(path)
     man = make_opensees_release_dataset(path, tmp_path / "data", [(0.08, (1.0, 0.0))], duration_s=2.0,
-                                        antialias_hz=80.0, pre_release_s=0.5, release_ramp_s=0.02)
-    (t,) = load_dataset(man).tests
+                                        antialias_hz=80.0, pre_release_s=0.5, release_ramp_s=ramp_s)
+    ds = load_dataset(man)
+    (t,) = ds.tests
     sim = simulate(model, Excitation.release(0.08, (1.0, 0.0)), (t.n_samples - 1) / t.sample_rate_hz,
                    output_dt_s=1.0 / t.sample_rate_hz).sensor_accelerations_m_s2
-    pred = {t.name: sim[:, [model.sensor_names().index(c) for c in t.channel_names]]}
-    res = Residuals(load_dataset(man), {t.name: list(t.channel_names)}, set())
+    return ds, {t.name: sim[:, [model.sensor_names().index(c) for c in t.channel_names]]}
+
+
+def test_fitted_release_ramp_reads_opensees_ramped_releases(tmp_path):
+    """OpenSees releases of BLOCK with a 20 ms linear release ramp: drakeiso's instant
+    release seen through a 20 ms ramp (problem.release_ramp) matches them to NRMSE < 0.01
+    (measured 0.0038), against 0.043 with no ramp and 0.050 with 30 ms."""
+    from drakeiso.diagnose.problem import Residuals
+    ds, pred = _opensees_block(tmp_path, ramp_s=0.02)
+    (t,) = ds.tests
+    res = Residuals(ds, {t.name: list(t.channel_names)}, set())
     err = {T: res.nrmse(res.of(pred, {}, T)) for T in (0.0, 0.02, 0.03)}
     assert err[0.02] < 0.01, err
     assert err[0.0] > 5 * err[0.02] and err[0.03] > 5 * err[0.02], err
@@ -318,25 +327,10 @@ def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
     the same truth: with the samples of problem.RELEASE_GUARD_S left out the residual is the
     two simulators' difference (NRMSE < 2e-3; measured 1.0e-3); with them the filter's smear
     of the release step makes it more than 10× that (measured 0.046)."""
-    from drakeiso.validation.peers import opensees_available
-    if not opensees_available():
-        pytest.skip("openseespy.opensees cannot be imported")
     from drakeiso.diagnose.problem import RELEASE_GUARD_S, Residuals
-    from drakeiso.io.dataset import load_dataset
-    from drakeiso.io.model_file import load_model
-    from drakeiso.simulate import Excitation, simulate
-    from drakeiso.validation.opensees_data import make_opensees_release_dataset
-    path = tmp_path / "block.yaml"
-    path.write_text(BLOCK)
-    model = load_model(path)
-    man = make_opensees_release_dataset(path, tmp_path / "data", [(0.08, (1.0, 0.0))], duration_s=2.0,
-                                        antialias_hz=80.0, pre_release_s=0.5)
-    ds = load_dataset(man)
+    ds, pred = _opensees_block(tmp_path)
     (t,) = ds.tests
     assert int(np.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9)) == 3
-    sim = simulate(model, Excitation.release(0.08, (1.0, 0.0)), (t.n_samples - 1) / t.sample_rate_hz,
-                   output_dt_s=1.0 / t.sample_rate_hz).sensor_accelerations_m_s2
-    pred = {t.name: sim[:, [model.sensor_names().index(c) for c in t.channel_names]]}
     guarded = Residuals(ds, {t.name: list(t.channel_names)}, set())
     nrmse_guarded = guarded.nrmse(guarded.of(pred, {}))
     unguarded = Residuals(ds, {t.name: list(t.channel_names)}, set())
