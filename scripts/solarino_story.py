@@ -1,7 +1,7 @@
 """The narrative of Oliveto et al. (2017), told by the diagnosis on the synthetic Solarino dataset.
 
     python scripts/solarino_story.py [--out docs/solarino_story] [--duration 20] [--rate 100]
-        [--noise 0.02] [--tests test3,test5,test6,test7,test8]
+        [--noise 0.02] [--tests test3,test5,test6,test7,test8] [--rounds 5]
 
 1. Makes the synthetic Solarino release tests (scripts/make_solarino_dataset.py: THM + CCFM
    isolation of Table 1, flexible superstructure with λk = 0.3387, λc = 0.0242, 07 in Y for
@@ -33,6 +33,8 @@ def main(argv=None):
     ap.add_argument("--rate", type=float, default=100.0, help="Hz")
     ap.add_argument("--noise", type=float, default=0.02)
     ap.add_argument("--tests", default="", help="subset of test names (default all five)")
+    ap.add_argument("--rounds", type=int, default=5, help="rounds of forward selection (DiagnoseOptions.max_rounds): "
+                    "the truth hides four effects")
     a = ap.parse_args(argv)
     out = a.out
     # the data stay out of the committed story folder
@@ -56,7 +58,7 @@ def main(argv=None):
     from drakeiso.io.model_file import load_model
 
     model_path = ROOT / "models" / "solarino" / "solarino_thm_ccfm.yaml"
-    diag = diagnose(model_path, data, out / "diagnosis", DiagnoseOptions(baseline="stripped"))
+    diag = diagnose(model_path, data, out / "diagnosis", DiagnoseOptions(baseline="stripped", max_rounds=a.rounds))
     fp = diag.final["params"]
     lk, lc = fp.get("lambda_k"), fp.get("lambda_c")
     story = {"principal_effect": diag.principal,

@@ -99,6 +99,31 @@ def test_orientation_correction_reads_the_perpendicular_direction(small_fitter):
     assert np.allclose(only[k2][:, i], f.res.split(k2, pred[k2])[0][:, i])
 
 
+def test_turned_channel_angle_from_a_quiet_channel():
+    """The orientation evidence's angle: a quiet transverse channel whose own prediction is
+    small and nearly proportional to the perpendicular one (torsion) and that reads the
+    perpendicular motion (a sensor turned by 90°) is found turned by 90°, and a channel read
+    as cos φ·a_d + sin φ·a_d⊥ by its φ, to the scan's step; a free regression of the residual
+    on (own, perp) is ill-conditioned there and gives the wrong angle."""
+    from drakeiso.diagnose.evidence import ORIENTATION_SCAN_DEG, _turned_fit
+
+    rng = np.random.default_rng(4)
+    t = np.arange(0, 12, 0.01)
+    perp = 0.4 * np.exp(-0.2 * t) * np.sin(2 * np.pi * 0.5 * t)
+    own = 0.003 * perp + 1e-4 * np.sin(2 * np.pi * 2.7 * t)
+    meas = perp + 0.004 * rng.standard_normal(t.size)
+    phi, r2 = _turned_fit(meas, own, perp, 10)
+    assert abs(math.degrees(phi) - 90.0) <= ORIENTATION_SCAN_DEG and r2 > 0.99
+    E = own - meas  # the residual's regression on both predictions (the angle from its coefficients)
+    (a, b), *_ = np.linalg.lstsq(np.column_stack([own, perp]), E, rcond=None)
+    assert abs(math.degrees(math.atan2(-b, 1.0 - a)) - 90.0) > 30.0
+    own2 = 0.3 * np.exp(-0.2 * t) * np.cos(2 * np.pi * 0.5 * t + 0.4)
+    for deg in (-135.0, -40.0, 25.0, 180.0):
+        m = math.cos(math.radians(deg)) * own2 + math.sin(math.radians(deg)) * perp
+        phi, r2 = _turned_fit(m + 0.002 * rng.standard_normal(t.size), own2, perp, 0)
+        assert abs(math.remainder(math.degrees(phi) - deg, 360.0)) <= ORIENTATION_SCAN_DEG and r2 > 0.95
+
+
 def test_velocity_dependent_friction_starts_keep_the_mean_friction():
     """μ(v) starts: each scanned slow-to-fast ratio ρ comes with the Coulomb level scaled by
     2/(1 + ρ) (the cycle-mean friction (1 + ρ)/2·level unchanged); for pendulum bearings the

@@ -19,8 +19,10 @@ Signatures (the effect vocabulary of docs/diagnosis.md):
   peaks: constant (Coulomb), proportional (viscous/hysteretic) or neither.
 * trilinear_hysteresis / large_deformation: the half-cycle period's dependence on amplitude,
   measured against predicted; for LDM also the vertical channels' residual near 2·f_iso.
-* sensor_orientation: per channel, the regression of its residual on its own and its
-  perpendicular prediction, e ≈ (1 − cos φ)·a_d − sin φ·a_d⊥ (a sensor turned by φ).
+* sensor_orientation: per channel, the plan angle φ whose reading of the predictions,
+  cos φ·a_d + sin φ·a_d⊥ (a sensor turned by φ), best fits the measured channel: a scan of
+  the unit circle (``ORIENTATION_SCAN_DEG``), and the share of the channel's residual power
+  that the turn removes.
 """
 from __future__ import annotations
 
@@ -81,7 +83,8 @@ def _half_cycles(y, t):
 @dc.dataclass
 class Inputs:
     """Per test: normalised residual (n, nc), own and perpendicular predictions (SI),
-    measured (SI), scale (std of measured), noise σ (normalised), sample rate."""
+    measured (SI), scale (std of measured), noise σ (normalised), sample rate (Hz), and
+    the samples of the release guard (drakeiso.diagnose.problem.RELEASE_GUARD_S)."""
 
     tests: list
     channels: dict
@@ -92,6 +95,7 @@ class Inputs:
     scale: dict
     sigma: dict
     fs: float
+    guard: dict
 
 
 def inputs_of(fit, fitter) -> Inputs:
@@ -105,7 +109,7 @@ def inputs_of(fit, fitter) -> Inputs:
         perp[k] = {c: v[: len(res.meas[k])] for c, v in pp.items()}
     t0 = fitter.problem.dataset.tests[0]
     return Inputs(res.tests, res.channels, fit.residuals, pred, perp, res.meas, res.scale, res.sigma,
-                  t0.sample_rate_hz)
+                  t0.sample_rate_hz, dict(res.guard))
 
 
 def _excess(inp):
@@ -397,25 +401,42 @@ def _large_deformation(S, corr, slope, out):
         + f"; period-amplitude correlation {corr:+.2f}", {"vertical_share": vshare, "vertical_2f_share": v2f})
 
 
+ORIENTATION_SCAN_DEG = 2.0
+"""Step (degrees) of the scan of a channel's plan angle in the orientation evidence."""
+
+
+def _turned_fit(meas, own, perp, guard):
+    """(φ, r²): the plan angle φ (rad) whose reading y_φ = cos φ·own + sin φ·perp best fits
+    ``meas`` (least squares over the samples after ``guard``, each series less its mean,
+    as drakeiso.diagnose.problem.Residuals forms the residual), and the share of the
+    residual power at φ = 0 that it removes.  A scan, not a regression on (own, perp): a
+    quiet channel's own prediction is small and nearly proportional to the perpendicular
+    one (torsion), so a free coefficient on it is ill-determined and its angle meaningless."""
+    o, p, m = (v[guard:] - v[guard:].mean() for v in (own, perp, meas))
+    oo, op, pp, om, pm, mm = o @ o, o @ p, p @ p, o @ m, p @ m, m @ m
+    phi = np.radians(np.arange(-180.0, 180.0, ORIENTATION_SCAN_DEG))
+    c, s = np.cos(phi), np.sin(phi)
+    cost = c * c * oo + 2 * c * s * op + s * s * pp - 2 * (c * om + s * pm) + mm  # ||y_φ − m||²
+    e0 = oo - 2 * om + mm
+    i = int(np.argmin(cost))
+    return float(phi[i]), 1.0 - float(cost[i]) / max(float(e0), 1e-300)
+
+
 def _orientation(S, out):
-    """sensor_orientation: per channel, its residual regressed on its own and its
-    perpendicular prediction."""
-    inp, sens, ex, total_ex, f_iso = S.inp, S.sens, S.ex, S.total_ex, S.f_iso
+    """sensor_orientation: per channel, the plan angle that best reads its own and its
+    perpendicular prediction as the measured channel (:func:`_turned_fit`)."""
+    inp, ex, total_ex = S.inp, S.ex, S.total_ex
     best = (0.0, None, 0.0, 0.0, [])
     for c in {c for k in inp.tests for c in inp.channels[k]}:
-        per = []  # (test, φ, r², excess share, E, X)
+        per = []  # (test, φ, r², excess share)
         for k in inp.tests:
-            if c not in inp.channels[k]:
+            q = inp.perp[k].get(c)
+            if c not in inp.channels[k] or q is None:
                 continue
             i = inp.channels[k].index(c)
-            E = inp.r[k][:, i] * inp.scale[k][i]
-            X1 = inp.pred[k][:, i] - inp.pred[k][:, i].mean()
-            q = inp.perp[k].get(c)
-            X = np.column_stack([X1, q - q.mean()]) if q is not None else X1[:, None]
-            coef, *_ = np.linalg.lstsq(X, E, rcond=None)
-            r2 = 1.0 - float(np.sum((E - X @ coef) ** 2)) / max(float(np.sum(E ** 2)), 1e-300)
-            a, b = float(coef[0]), float(coef[1]) if len(coef) > 1 else 0.0
-            per.append((k, math.atan2(-b, 1.0 - a), r2, float(ex[k][i]) / total_ex))
+            n = len(inp.meas[k])
+            phi, r2 = _turned_fit(inp.meas[k][:, i], inp.pred[k][:n, i], q[:n], inp.guard[k])
+            per.append((k, phi, r2, float(ex[k][i]) / total_ex))
         strong = [p for p in per if p[2] > 0.5 and abs(p[1]) > 0.3]
         if not strong:
             continue
@@ -431,6 +452,6 @@ def _orientation(S, out):
     out["sensor_orientation"] = Evidence(
         "sensor_orientation", float(s),
         (f"the residual of channel {c}" + ("" if key == c else f" in {', '.join(tests)}") +
-         f" is {100 * r2:.0f}% explained by its own and its perpendicular prediction, as from a sensor turned by "
-         f"{math.degrees(phi):+.0f}° from its metadata") if c else "no channel's residual tracks its predictions",
+         f" falls by {100 * r2:.0f}% when the predictions are read as by a sensor turned by "
+         f"{math.degrees(phi):+.0f}° from its metadata") if c else "no channel reads better turned in the plan",
         {"channel": c, "tests": tests, "angle_deg": math.degrees(phi), "r2": r2}, hint=(key, phi) if c else None)
