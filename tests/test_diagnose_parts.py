@@ -124,6 +124,79 @@ def test_turned_channel_angle_from_a_quiet_channel():
         assert abs(math.remainder(math.degrees(phi) - deg, 360.0)) <= ORIENTATION_SCAN_DEG and r2 > 0.95
 
 
+@pytest.fixture(scope="module")
+def layout_trilinear(tmp_path_factory):
+    """A frame3 layout documented with per-bearing errors, its calibrated baseline with
+    stiffness scales and centre shifts away from 1 and 0, and that rung extended by the
+    trilinear hysteresis."""
+    from drakeiso.diagnose.ladder import EXTENSIONS
+    from drakeiso.validation.layouts import draw_layout_case, write_layout_case
+
+    case = draw_layout_case("frame3", ("none",), 5, n_tests=2, duration_s=1.0, rate_hz=100.0)
+    model, data = write_layout_case(case, tmp_path_factory.mktemp("tri"), "drake")
+    spec, _, ds = load_inputs(model, data)
+    ctx = Context.of(spec, ds, model)
+    rung = baseline(spec, ctx)
+    names = [p.name for p in rung.params]
+    for n, v in (("k1_scale", 1.07), ("k0_scale", 0.95), ("u_y_scale", 1.1)):
+        rung.values[names.index(n)] = v
+    i = names.index("k1_centre_y")
+    rung.values[i] = 0.8 * rung.params[i].upper
+    return ctx, rung, EXTENSIONS["trilinear_hysteresis"].extend(rung, ctx)
+
+
+def test_trilinear_layout_keeps_k2_over_k1_bearing_by_bearing(layout_trilinear):
+    """The layout's trilinear extension: k2 = ρ·k1 in every rubber bearing, with k1 as the
+    calibration made it (group scale and centre-of-stiffness shift), so a truth with one
+    ratio per group is in the model."""
+    from drakeiso.diagnose.ladder import K2_START_RATIO
+    from drakeiso.identify.params import apply_paths
+
+    _, _, rt = layout_trilinear
+    names = [p.name for p in rt.params]
+    v = rt.values.copy()
+    v[names.index("k2_ratio")] = 0.6
+    spec = apply_paths(rt.spec, rt.params, v)
+    hs = [b.hysteresis for b in spec.isolation.bearings if b.hysteresis is not None and b.hysteresis.model == "THM"]
+    k1 = np.array([h.k1_N_per_m for h in hs])
+    assert len(hs) >= 4 and np.ptp(k1) > 0.01 * np.mean(k1)
+    assert np.allclose([h.k2_N_per_m / h.k1_N_per_m for h in hs], 0.6 * K2_START_RATIO, rtol=1e-12)
+
+
+def test_trilinear_starts_keep_the_release_force(layout_trilinear):
+    """Each adjusted trilinear start has the bilinear start's restoring force at the release
+    (Iwan backbones written here: BHM k1·u + (k0 − k1)·u_y, THM k2·u + (k1 − k2)·u_B +
+    (k0 − k1)·u_y past u_B) in every rubber bearing, and is paired with the plain start."""
+    from drakeiso.diagnose.ladder import EXTENSIONS
+    from drakeiso.identify.params import TEST_U0_PATH, apply_paths
+
+    ctx, rung, rt = layout_trilinear
+    starts = EXTENSIONS["trilinear_hysteresis"].starts(rt, [rt.values], ctx)
+    assert len(starts) == 6
+    names = [p.name for p in rt.params]
+    u0 = [i for i, p in enumerate(rt.params) if p.path == TEST_U0_PATH]
+    moved = 0
+    for plain, adj in zip(starts[::2], starts[1::2]):
+        others = [i for i in range(len(names)) if i not in u0]
+        assert np.array_equal(plain[others], adj[others])
+        spec = apply_paths(rt.spec, rt.params, adj)
+        for b in spec.isolation.bearings:
+            h = b.hysteresis
+            if h is None or h.model != "THM":
+                continue
+            for i in u0:
+                ub, ua = plain[i], adj[i]
+                if ub <= h.u_B_m:
+                    assert ua == ub
+                    continue
+                moved += 1
+                f_bhm = h.k1_N_per_m * ub + (h.k0_N_per_m - h.k1_N_per_m) * h.u_y_m
+                f_thm = (h.k2_N_per_m * ua + (h.k1_N_per_m - h.k2_N_per_m) * h.u_B_m
+                         + (h.k0_N_per_m - h.k1_N_per_m) * h.u_y_m)
+                assert f_thm == pytest.approx(f_bhm, rel=1e-6)
+    assert moved > 0
+
+
 def test_velocity_dependent_friction_starts_keep_the_mean_friction():
     """μ(v) starts: each scanned slow-to-fast ratio ρ comes with the Coulomb level scaled by
     2/(1 + ρ) (the cycle-mean friction (1 + ρ)/2·level unchanged); for pendulum bearings the

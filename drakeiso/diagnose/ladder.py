@@ -318,7 +318,11 @@ def _centre_shifts(spec, ctx) -> list:
     release then turns the building; group scales alone cannot follow that.  Bounds:
     |e| ≤ CENTRE_SHIFT_SIGMAS·(NOMINAL_TOLERANCE/√3)·√(Σk_i²(a_i − ā)²)/Σk (the spread of
     the shift under the documented tolerance) and 1 + e·w_i ≥ 0.1.  The k1 shift carries
-    the k2 of BHM bearings with it (their k2/k1 stays)."""
+    the k2 of BHM bearings with it, unused (0) until the trilinear extension writes k2 = ρ·k1
+    into them, so that their k2/k1 stays ρ bearing by bearing.  Without it a trilinear truth
+    of a frame3 layout (u_B = 0.060 m, ρ = 0.70) fitted from the truth ended at NRMSE 0.101
+    against the bilinear baseline's 0.099: past u_B the k2 kept the documented centre while
+    k1's had moved 0.25 m."""
     d = ctx.release_direction
     a = int(np.argmax(np.abs([-d[1], d[0]])))  # plan axis across the releases
     bs = spec.isolation.bearings
@@ -341,7 +345,7 @@ def _centre_shifts(spec, ctx) -> list:
             fields = [f"isolation.bearings[{j}].hysteresis.{q}_N_per_m@{float(wi)!r}" for j, wi in zip(js, w)]
             if q == "k1":
                 fields += [f"isolation.bearings[{j}].hysteresis.k2_N_per_m@{float(wi)!r}" for j, wi in zip(js, w)
-                           if not _thm_bearing(bs[j]) and bs[j].hysteresis.k2_N_per_m]
+                           if not _thm_bearing(bs[j])]
             out.append(P(f"{q}_centre_{'xy'[a]}" + _label(parts, label), "~" + ";".join(fields), -bound, bound, 0.0))
     return out
 
@@ -522,6 +526,11 @@ class Extension:
     friction than the data shows — and the fit (Solarino, ρ = 0.25, v_ref 0.074 m/s, u_d0
     4.7 mm) ended in the local optimum ρ = 0.73, v_ref 0.017 m/s, u_d0 3.0 mm."""
 
+    adjust: typing.Callable = None
+    """(rung, names, start) -> the start with the coordinates that the scanned value trades
+    against made consistent with it (None: nothing to adjust); each scanned start is tried
+    as it is and so adjusted (trilinear: :func:`_keep_release_force`)."""
+
     applies_when: typing.Callable = None
     """(rung, context) -> whether the effect can be added to the rung."""
     build: typing.Callable = None
@@ -559,6 +568,9 @@ class Extension:
                 if level is not None:
                     v = self._keep_mean(rung, names, b, v, i, level)
                 out.append(v)
+                adjusted = self.adjust(rung, names, v.copy()) if self.adjust is not None else None
+                if adjusted is not None:
+                    out.append(adjusted)
         return out
 
     @staticmethod
@@ -866,6 +878,34 @@ def _extend_trilinear_layout(ext, rung, ctx):
     return rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
 
 
+def _keep_release_force(rung, names, v):
+    """A trilinear start whose release amplitudes give the restoring force at the release
+    of the bilinear optimum it starts from: below u0 the two laws differ only by the branch
+    k2 = ρ·k1 past u_B, so k1·(u0_b − u_B) = k2·(u0 − u_B), i.e. u0 = u_B + (u0_b − u_B)/ρ
+    for u0_b > u_B (m).  The bilinear fit of a trilinear truth shrinks the amplitudes to
+    match the softer large-amplitude force (a frame3 layout with u_B = 0.060 m, ρ = 0.70:
+    u0 fitted 0.096 and 0.092 m for the true 0.109 and 0.101 m), and from there every
+    trilinear start with the bilinear amplitudes is worse than the bilinear optimum, so
+    Levenberg–Marquardt returns to it (u_B at the amplitude: the branch idle).
+    ρ: the mean of the ``k2_ratio`` coordinates, else k2/k1 or (f2/f1)² of a lumped device
+    (None when neither is a coordinate, or no amplitude exceeds u_B)."""
+    val = dict(zip(names, v))
+    ub = [val[n] for n in names if n == "u_B" or n.startswith("u_B[")]
+    ratios = [val[n] for n in names if n == "k2_ratio" or n.startswith("k2_ratio[")]
+    if not ratios:
+        ratios = [val["k2"] / val["k1"]] if {"k1", "k2"} <= val.keys() else \
+            [(val["f2"] / val["f1"]) ** 2] if {"f1", "f2"} <= val.keys() else []
+    if not ub or not ratios:
+        return None
+    u_b, rho = float(np.mean(ub)), float(np.mean(ratios))
+    moved = False
+    for i, p in enumerate(rung.params):
+        if p.path == TEST_U0_PATH and v[i] > u_b:
+            v[i] = min(max(u_b + (v[i] - u_b) / rho, p.lower), p.upper)
+            moved = True
+    return v if moved else None
+
+
 def _extend_trilinear_hysteresis(ext, rung, ctx, hint):
     if rung.spec.isolation.lumped is None:
         return _extend_trilinear_layout(ext, rung, ctx)
@@ -932,7 +972,7 @@ EXTENSIONS = {
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B*", (0.6, 1.0, 1.5)), polish=6,
+                                      scan=("u_B*", (0.6, 1.0, 1.5)), polish=6, adjust=_keep_release_force,
                                       applies_when=_applies_trilinear_hysteresis, build=_extend_trilinear_hysteresis),
     "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics",
                                    applies_when=_applies_large_deformation, build=_extend_large_deformation),
