@@ -34,7 +34,9 @@ Forward selection, per round:
     ``unsupported:<effect>``;
  4. a refinement (velocity_dependent_friction ⊃ coulomb_friction) is preferred to the
     simpler effect only if it beats the simpler model — refitted from the refinement's
-    optimum — by z ≥ ``z_min`` and a gain ≥ ``refine_min_gain``;
+    optimum — by z ≥ ``z_min`` and a gain ≥ ``refine_min_gain``; when the simpler effect is
+    already in the current model (documented, or found in an earlier round), the
+    refinement's gain over that model must reach ``refine_min_gain``;
  5. the accepted finding with the largest gain is applied and the next round starts, until
     nothing significant is left or the residual is white at the noise level
     (excess over noise < ``white_excess``).
@@ -529,6 +531,12 @@ class Diagnoser:
         self.log(f"  {e.effect}: NRMSE {fit_c.nrmse:.4f}, held out {_nrmse(cur.held_out):.4f} -> {_nrmse(ho_c):.4f} "
                  f"(gain {c.gain:+.3f}, z {c.z:.1f}, block z {c.block_z:.1f}, dBIC {c.delta_bic:.0f}) "
                  f"{'significant' if c.accepted else ''}")
+        if c.accepted and ext.refines and not EXTENSIONS[ext.refines].applies(cur.fit.rung, ctx) \
+                and c.gain < self.o.refine_min_gain:
+            # what it refines is in the current rung (documented or found before): the same
+            # bar as against a simpler candidate of its own round (_check_refinements)
+            c = dc.replace(c, accepted=False)
+            self.log(f"  {e.effect} not better than the {ext.refines} of the current model (gain {c.gain:+.3f})")
         return c
 
     def _check_refinements(self, results: dict, cur):
