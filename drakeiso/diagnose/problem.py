@@ -139,11 +139,13 @@ class Residuals:
         self.channels = {k: list(v) for k, v in channels.items()}
         self.shadowed = set(shadowed)
         self.meas, self.scale, self.sigma, self.guard = {}, {}, {}, {}
+        self.reversal_s = {}  # test -> first reversal of the measured motion, s (release_ramp)
         self.rate_hz = {t.name: t.sample_rate_hz for t in dataset.tests}
         for t in dataset.tests:
             self.guard[t.name] = int(math.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9))
             y = t.accelerations_m_s2[:, [t.channel_names.index(c) for c in self.channels[t.name]]]
             self.meas[t.name] = y
+            self.reversal_s[t.name] = first_reversal_s(y, t.sample_rate_hz, self.guard[t.name]) if y.size else math.inf
             sd = np.std(y, axis=0)
             # a channel that hardly moves (e.g. transverse to the release) is normalised by a
             # floor of 10 % of the test's liveliest channel, not by its own (noise) level
@@ -177,7 +179,7 @@ class Residuals:
                 if c in self.channels[k]:
                     i = self.channels[k].index(c)
                     y[:, i] = math.cos(phi) * own[:, i] + (math.sin(phi) * perp[c] if c in perp else 0.0)
-            out[k] = release_ramp(y, ramp_s, 1.0 / self.rate_hz[k])
+            out[k] = release_ramp(y, ramp_s, 1.0 / self.rate_hz[k], self.reversal_s[k])
         return out
 
     def of(self, pred: dict, angles: dict, ramp_s: float = 0.0) -> dict:
@@ -206,18 +208,29 @@ class Residuals:
                 for k in res}
 
 
-def release_ramp(y: np.ndarray, ramp_s: float, dt_s: float) -> np.ndarray:
+def release_ramp(y: np.ndarray, ramp_s: float, dt_s: float, linear_s: float = math.inf) -> np.ndarray:
     """A release's response ``y`` (n, ...) sampled every ``dt_s`` s from the instant t = 0,
-    as seen when the holding force is released linearly over ``ramp_s`` = T_r s instead:
-    y_T(t) = (1/T_r)·∫_0^T_r y(t − s) ds with y = 0 before the release, the superposition
-    of instantaneous releases of the force's pieces (exact for a linear building, and the
-    reading here for the hysteretic one).  It delays the response by T_r/2 and attenuates
-    it by sinc(f·T_r).  T_r ≤ 1 µs: ``y`` itself.  Why: a test rig's release takes some
+    as seen when the holding force is released linearly over ``ramp_s`` = T_r s instead.
+
+    Until ``linear_s`` (s): y_T(t) = (1/T_r)·∫_0^T_r y(t − s) ds with y = 0 before the
+    release, the superposition of instantaneous releases of the force's pieces, exact for a
+    linear building: it delays the response by T_r/2 and attenuates it by sinc(f·T_r).
+    After ``linear_s``: y(t − T_r/2), the delay alone, blended linearly over
+    ``RAMP_BLEND_S`` centred on ``linear_s``.  The superposition holds while the response is
+    linear in the released force; after the first reversal of the motion (``linear_s``,
+    :func:`first_reversal_s`) the sliders' stick–slip transients start at reversals of the
+    delayed motion and are not averaged over T_r.  Measured on OpenSees data of a frame3
+    layout (20 ms ramp, two 6 s releases at 200 Hz, the true stick stiffness, the other
+    coordinates as fitted with the average all through): the base channels left 7.3–7.9×
+    their noise power with the average all through (their 35 Hz stick transients
+    attenuated by sinc(0.77) = 0.30), 1.9–2.0× with the delay after the first reversal
+    (1.09 s), and 28–32× with the delay alone (the release's own transient).
+    T_r ≤ 1 µs: ``y`` itself.  Why a ramp at all: a test rig's release takes some
     milliseconds; on OpenSees data made with a 20 ms ramp (frame3 layout, two 6 s releases
     at 100 Hz) the calibrated baseline left 5.8× the noise power with an instantaneous
-    release, and 1.15× with the fitted ramp (22.7 ms).  The integral of the piecewise-linear
-    y is exact between samples, so that y_T → y as T_r → 0 (a ramp coordinate at its lower
-    bound has a smooth finite-difference column)."""
+    release, and 1.15× with the fitted ramp (22.7 ms).  The integral and the delay of the
+    piecewise-linear y are exact between samples, so that y_T → y as T_r → 0 (a ramp
+    coordinate at its lower bound has a smooth finite-difference column)."""
     if ramp_s <= 1e-6:
         return y
     n = len(y)
@@ -229,7 +242,48 @@ def release_ramp(y: np.ndarray, ramp_s: float, dt_s: float) -> np.ndarray:
     s = (q - j * dt_s)[:, None]
     earlier = integral[j] + flat[j] * s + (flat[j + 1] - flat[j]) * s ** 2 / (2 * dt_s)
     earlier[q < 0] = 0.0
-    return ((integral - earlier) / ramp_s).reshape(y.shape)
+    out = (integral - earlier) / ramp_s
+    t = np.arange(n) * dt_s
+    w = np.clip((linear_s + 0.5 * RAMP_BLEND_S - t) / RAMP_BLEND_S, 0.0, 1.0)
+    late = w < 1.0
+    if late.any():
+        qd = t[late] - 0.5 * ramp_s
+        jd = np.clip(np.floor(qd / dt_s).astype(int), 0, n - 2)
+        a = ((qd - jd * dt_s) / dt_s)[:, None]
+        delayed = (1.0 - a) * flat[jd] + a * flat[jd + 1]
+        delayed[qd < 0] = 0.0
+        wl = w[late][:, None]
+        out[late] = wl * out[late] + (1.0 - wl) * delayed
+    return out.reshape(y.shape)
+
+
+RAMP_BLEND_S = 0.1
+"""Width of the linear blend from the ramp's average to its delay (s; :func:`release_ramp`)."""
+
+REVERSAL_SMOOTHING_S = 0.1
+"""Moving-average window of the summed measured channels whose sign change dates the
+first reversal (s; :func:`first_reversal_s`)."""
+
+
+def first_reversal_s(y: np.ndarray, rate_hz: float, guard: int = 0) -> float:
+    """Time of the first reversal of a release's motion (s after the release) from its
+    measured channels ``y`` (n, nc; m/s²): twice the first sign change, after the ``guard``
+    samples, of the sum of the channels less their means, smoothed over
+    ``REVERSAL_SMOOTHING_S``.  In the isolation mode every floor moves in phase, so the sum
+    follows it (a single upper channel changes sign early with the superstructure's
+    modes: 0.19 s on a frame3 layout whose summed channels change sign at 0.54 s); a free
+    vibration's acceleration changes sign a quarter period after the release and its
+    velocity half a period after.  inf when the sum never changes sign (no motion)."""
+    y = np.asarray(y, float)
+    if y.ndim == 1:
+        y = y[:, None]
+    c = np.sum(y - y.mean(axis=0), axis=1)
+    m = max(1, int(round(REVERSAL_SMOOTHING_S * rate_hz)))
+    sm = np.convolve(c, np.ones(m) / m, mode="same")[guard:]
+    if len(sm) < 2 or sm[0] == 0.0:
+        return math.inf
+    flips = np.nonzero(np.sign(sm) != np.sign(sm[0]))[0]
+    return 2.0 * (guard + int(flips[0])) / rate_hz if len(flips) else math.inf
 
 
 RELEASE_RAMP_MAX_S = 0.1
