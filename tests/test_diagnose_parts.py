@@ -1,6 +1,7 @@
 """Cheap exact checks of the diagnosis machinery (the hidden-effect tests are in
 test_diagnose.py)."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -195,6 +196,34 @@ def test_trilinear_starts_keep_the_release_force(layout_trilinear):
                          + (h.k0_N_per_m - h.k1_N_per_m) * h.u_y_m)
                 assert f_thm == pytest.approx(f_bhm, rel=1e-6)
     assert moved > 0
+
+
+@pytest.mark.integration
+def test_torsion_of_a_lumped_device_without_torsional_radius_batches(tmp_path):
+    """The torsion extension of a lumped device documented with no torsional radius (the
+    Solarino files) adds ρ, which makes the device four points: the rung's diagram must be
+    built with them, so that a batch of candidates simulates, each as it does alone."""
+    from drakeiso.diagnose.ladder import EXTENSIONS
+    import re
+    case = draw_case("solarino", ["none"], 2, n_tests=1, duration_s=1.0)
+    model, data = write_case(case, tmp_path)
+    text = Path(model).read_text()
+    Path(model).write_text(re.sub(r"torsional_radius_m: [0-9.e+-]+", "torsional_radius_m: 0.0", text))
+    spec, _, ds = load_inputs(model, data)
+    assert spec.isolation.lumped.torsional_radius_m == 0
+    ctx = Context.of(spec, ds, model)
+    rt = EXTENSIONS["torsion"].extend(baseline(spec, ctx, "stripped"), ctx)
+    f = Fitter(rt, model, ds, 0.005)
+    x = np.array([p.to_unit(v) for p, v in zip(rt.params, rt.values)])
+    i = [p.name for p in rt.params].index("e_y")
+    xs = [x, np.where(np.arange(len(x)) == i, 0.8, x)]
+    batch, _ = f.predict_units(xs)
+    for xi, b in zip(xs, batch):
+        (alone,), _ = f.predict_units([xi])
+        for k in alone:
+            assert np.allclose(b[k], alone[k], rtol=0, atol=1e-9 * np.max(np.abs(alone[k])))
+    k = ds.tests[0].name
+    assert not np.allclose(batch[0][k], batch[1][k])  # the eccentricity changes the prediction
 
 
 def test_velocity_dependent_friction_starts_keep_the_mean_friction():

@@ -637,6 +637,9 @@ def _extend_torsion(ext, rung, ctx, hint):
             rg = math.sqrt(sum(f.rotational_inertia_kg_m2 for f in spec.floors) / m)
             new.append(P("rho", "isolation.lumped.torsional_radius_m", 0.3 * rg, 1.5 * rg, 0.8 * rg, log=True))
             vals.append(0.8 * rg)
+            # written into the spec too: a torsional radius > 0 makes the device four points
+            # (drakeiso.io.model_file), and the rung's diagram is built from the spec
+            spec.isolation.lumped.torsional_radius_m = 0.8 * rg
     else:  # the layout's centre of stiffness moved: every bearing shifted by e (set_arms per candidate)
         new, vals = [P(f"e_{'xy'[j]}", _shift_path(spec, j), -lim, lim, e0)], [e0]
     return rung.with_params(new, vals, ext.effect, ext.text, spec)
