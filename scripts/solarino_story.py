@@ -77,7 +77,21 @@ def main(argv=None):
                 or "none") + ".",
              f"3. **Final model**: {diag.final['model']}, NRMSE {diag.final['nrmse']:.3f}"
              + (f"; λk = {lk:.4f} (truth 0.3387), λc = {lc:.4f} (truth 0.0242)" if lk else "") + ".",
-             "", "Full report: [diagnosis/report.md](diagnosis/report.md).", ""]
+             ]
+    # the isolation identified against the truth the data were made with (Table 1, the model file)
+    import yaml
+    doc = yaml.safe_load(model_path.read_text())["isolation"]["lumped"]
+    truth_iso = {"u_y": doc["hysteresis"]["u_y_m"], "u_B": doc["hysteresis"]["u_B_m"], "f0": doc["hysteresis"]["f0_Hz"],
+                 "f1": doc["hysteresis"]["f1_Hz"], "f2": doc["hysteresis"]["f2_Hz"], "u_d0": doc["friction"]["u_d0_m"]}
+    units = {"u_y": "m", "u_B": "m", "f0": "Hz", "f1": "Hz", "f2": "Hz", "u_d0": "m"}
+    found = {k: fp[k] for k in truth_iso if k in fp}
+    story["truth"].update(truth_iso)
+    story["identified"].update(found)
+    if found:
+        lines.append("4. **Isolation** identified (truth of Table 1): " + ", ".join(
+            f"{k} = {v:.4g} {units[k]} ({truth_iso[k]:g})" for k, v in found.items())
+            + ("" if "u_B" in found else "; no trilinear branch found") + ".")
+    lines += ["", "Full report: [diagnosis/report.md](diagnosis/report.md).", ""]
     if lk:
         model = load_model(model_path)
         ds = load_dataset(data, known_channels=set(model.sensor_names()))

@@ -515,6 +515,57 @@ def test_ramp_delay_after_the_first_reversal_reads_opensees_slider_transients(tm
     assert blended < 0.03 and blended < averaged / 3, (blended, averaged)
 
 
+@pytest.mark.integration
+def test_line_scan_continues_a_creeping_stick_stiffness(tmp_path):
+    """Fitter's line scan (the baseline's, on k_stick_scale): drakeiso releases of
+    BLOCK_SLIDERS with the true stick stiffness 4× the documented one; from a factor of 2,
+    where LM is stopped, the scan's batch (a factor 2 each way) finds a lower cost, and the
+    fit continued from it ends nearer 4; at the truth the scan finds nothing better."""
+    from drakeiso.diagnose.ladder import stick_coordinates
+    from drakeiso.io.dataset import Dataset, TestData, write_dataset
+    from drakeiso.io.model_file import load_model
+    from drakeiso.simulate import Excitation, simulate
+    truth = tmp_path / "truth.yaml"
+    truth.write_text(BLOCK_SLIDERS)
+    doc = tmp_path / "block.yaml"
+    doc.write_text(BLOCK_SLIDERS.replace("stick_stiffness_N_per_m: 2.0e9", "stick_stiffness_N_per_m: 5.0e8"))
+    model = load_model(truth)
+    rng = np.random.default_rng(7)
+    tests = []
+    for name, u0 in (("r1", 0.08), ("r2", 0.06)):
+        res = simulate(model, Excitation.release(u0, (1.0, 0.0)), 3.0, output_dt_s=0.005)
+        y = res.sensor_accelerations_m_s2
+        tests.append(TestData(name, "release", res.time_s, res.sensor_names,
+                              y + 0.01 * np.std(y) * rng.standard_normal(y.shape), direction=[1.0, 0.0],
+                              initial_displacement_m=u0))
+    data = write_dataset(tmp_path / "data.yaml", Dataset("block-sliders", tests))
+    spec, _, ds = load_inputs(doc, data)
+    ctx = Context.of(spec, ds, doc)
+    rung = baseline(spec, ctx)
+    (i,) = stick_coordinates(rung)
+    f = Fitter(rung, doc, ds, 0.005)
+
+    def start(k):
+        v = rung.values.copy()
+        v[i] = k
+        return v
+    x2 = np.array([p.to_unit(v) for p, v in zip(rung.params, start(2.0))])
+    (pred,), (val,) = f.predict_units([x2])
+    r = f.res.stack(f.residual_of(pred, val))
+    found = f._line_scan(i, 0.5 * float(r @ r), x2)
+    assert found is not None and found[0] < 0.5 * float(r @ r)
+    assert abs(math.log(rung.params[i].from_unit(found[1][i]) / 4.0)) < abs(math.log(2.0 / 4.0))
+    stopped = f.fit(starts=[start(2.0)], max_iter=0)
+    scanned = f.fit(starts=[start(2.0)], max_iter=0, line_scan=[i])
+    k_stopped, k_scanned = stopped.rung.values[i], scanned.rung.values[i]
+    assert k_stopped == pytest.approx(2.0) and abs(math.log(k_scanned / 4.0)) < 0.1, k_scanned
+    assert scanned.cost < stopped.cost
+    x4 = np.array([p.to_unit(v) for p, v in zip(rung.params, start(4.0))])
+    (pred,), (val,) = f.predict_units([x4])
+    r = f.res.stack(f.residual_of(pred, val))
+    assert f._line_scan(i, 0.5 * float(r @ r), x4) is None
+
+
 def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
     """OpenSees-made releases (its own Newmark, an 80 Hz zero-phase anti-alias filter before
     200 Hz, no noise) of a block on four rubber bearings against drakeiso's simulation of

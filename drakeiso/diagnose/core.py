@@ -60,7 +60,7 @@ import numpy as np
 
 from drakeiso.diagnose.evidence import Evidence, evidence
 from drakeiso.diagnose.ladder import (BASELINE_POLISH, BASELINES, EXTENSIONS, REMOVALS, REMOVED, Context, baseline,
-                                      baseline_starts, friction_level)
+                                      baseline_starts, friction_level, stick_coordinates)
 from drakeiso.diagnose import outcome as _outcome
 from drakeiso.bearings import registry
 from drakeiso.diagnose.problem import RELEASE_RAMP_PATH, ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
@@ -313,14 +313,15 @@ class Diagnoser:
         atomic_write_bytes(path, pickle.dumps(value))
         return value
 
-    def _fit(self, rung, starts=None, search=0, polish=0, groups=1, max_iter=None):
+    def _fit(self, rung, starts=None, search=0, polish=0, groups=1, max_iter=None, line_scan=()):
         f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s, starts))
         max_iter = self.o.max_iter if max_iter is None else max_iter
 
         def run():
-            r = f.fit(starts=starts, max_iter=max_iter, search_generations=search, polish=polish, groups=groups)
+            r = f.fit(starts=starts, max_iter=max_iter, search_generations=search, polish=polish, groups=groups,
+                      line_scan=line_scan)
             return r, f.simulations
-        r, n = self._cached(self._key("fit", rung, starts, (search, polish, groups, max_iter)), run)
+        r, n = self._cached(self._key("fit", rung, starts, (search, polish, groups, max_iter, tuple(line_scan))), run)
         self.simulations += n
         return f, r
 
@@ -453,7 +454,7 @@ class Diagnoser:
         self.log(f"baseline: {rung.description}; fitting {len(rung.params)} coordinates")
         starts = baseline_starts(rung)
         fitter, fit = self._fit(rung, starts=starts, polish=BASELINE_POLISH if starts else 0,
-                                max_iter=self.o.baseline_max_iter)
+                                max_iter=self.o.baseline_max_iter, line_scan=stick_coordinates(rung))
         ho = self._held_out(fitter, fit)
         self.log(f"baseline NRMSE {fit.nrmse:.4f} (held out {_nrmse(ho):.4f}), {self.simulations} simulations")
         return Candidate(None, fitter, fit, ho, screened=True)

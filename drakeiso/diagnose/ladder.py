@@ -373,10 +373,16 @@ BASELINE_POLISH = 3
 """Starts of the scan that get two LM iterations before the best is continued."""
 
 
+def stick_coordinates(rung: Rung) -> list:
+    """Indices of the rung's ``k_stick_scale`` coordinates (line-scanned after the baseline
+    fit: drakeiso.diagnose.problem.Fitter._line_scan)."""
+    return [i for i, p in enumerate(rung.params) if _matches(p.name, "k_stick_scale*")]
+
+
 def baseline_starts(rung: Rung) -> list | None:
     """Starting vectors of a baseline fit: the rung's values with every ``k_stick_scale``
     set to each of STICK_SCAN (None when the rung has no stick-stiffness coordinate)."""
-    idx = [i for i, p in enumerate(rung.params) if _matches(p.name, "k_stick_scale*")]
+    idx = stick_coordinates(rung)
     if not idx:
         return None
     out = []

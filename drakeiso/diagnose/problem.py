@@ -544,7 +544,7 @@ class Fitter:
 
     # -- the fit --------------------------------------------------------------------------
     def fit(self, starts=None, free=None, max_iter=8, rtol=1e-4, log=None, jacobian=False,
-            search_generations=0, polish=0, polish_iter=2, groups=1) -> FitResult:
+            search_generations=0, polish=0, polish_iter=2, groups=1, line_scan=()) -> FitResult:
         """Fit the coordinates ``free`` (default all) from the best of the starting value
         vectors ``starts`` (SI; default the rung's values), evaluated in one batch; returns
         the FitResult at the optimum (with the Jacobian there if ``jacobian``).
@@ -554,7 +554,8 @@ class Fitter:
         ``polish`` > 1: the ``polish`` best starts (by cost; round-robin over ``groups``
         equal consecutive groups of ``starts``, e.g. one per base vector) each get ``polish_iter`` LM iterations before the best is continued — a
         start's cost before its own coordinates (u0, stiffnesses) adapt says little when a
-        new breakpoint (u_B) or law changes which old values fit."""
+        new breakpoint (u_B) or law changes which old values fit.  ``line_scan``: coordinate
+        indices each scanned after LM (:meth:`_line_scan`), LM continuing from a better point."""
         starts = [self.rung.values] if starts is None else list(starts)
         xs = [np.clip([p.to_unit(v) for p, v in zip(self.params, s)], 0.0, 1.0) for s in starts]
         preds, vals = self.predict_units(xs)
@@ -576,7 +577,33 @@ class Fitter:
         if search_generations and free:
             cost, x, pred, r = self._cma(x, cost, pred, r, free, search_generations, log)
         cost, x, pred, r, it = self._lm(cost, x, pred, r, free, max_iter, rtol, log)
+        for i in [i for i in line_scan if i in free]:
+            found = self._line_scan(i, cost, x)
+            if found is not None:
+                cost, x, pred, r, more = self._lm(*found, free, LINE_SCAN_ITER, rtol, log)
+                it += more
         return self._finish(x, pred, free, it, jacobian)
+
+    def _line_scan(self, i, cost, x):
+        """Coordinate i scanned over ±``LINE_SCAN_HALF_WIDTH`` (unit coordinates) around x in
+        ``LINE_SCAN_POINTS`` points, the others held, in one batch; (cost, x, pred, r) of the
+        best point when it lowers the cost by more than ``LINE_SCAN_RTOL``, else None.  For a
+        coordinate along which LM creeps: with the stick stiffness of sliders, whose
+        transients the noise-level residual barely weighs, LM stopped at 9.3 on OpenSees
+        data of a frame3 layout (two 6 s releases at 200 Hz) whose cost along it falls
+        smoothly to its minimum at 13.5 (the simulator's 14.5)."""
+        grid = np.clip(x[i] + np.linspace(-LINE_SCAN_HALF_WIDTH, LINE_SCAN_HALF_WIDTH, LINE_SCAN_POINTS), 0.0, 1.0)
+        xs = [np.where(np.arange(len(x)) == i, g, x) for g in grid]
+        preds, vals = self.predict_units(xs)
+        best = None
+        for xg, pred, val in zip(xs, preds, vals):
+            if pred is None:
+                continue
+            r = self.res.stack(self.residual_of(pred, val))
+            c = 0.5 * float(r @ r)
+            if best is None or c < best[0]:
+                best = (c, xg, pred, r)
+        return best if best is not None and best[0] < cost * (1.0 - LINE_SCAN_RTOL) else None
 
     def _lm(self, cost, x, pred, r, free, max_iter, rtol, log):
         """Levenberg–Marquardt (FIT_DAMPING, drakeiso.optimize.levenberg_marquardt) on the
@@ -610,6 +637,17 @@ class Fitter:
         resid = self.residual_of(pred, values)
         return FitResult(rung, resid, r, J, cost, self.res.nrmse(resid), it, self.simulations, pred)
 
+
+
+LINE_SCAN_HALF_WIDTH = 0.1
+"""Half width of a line scan in unit coordinates (-; a log coordinate over 0.03–30: a
+factor 2 each way)."""
+LINE_SCAN_POINTS = 11
+"""Points of a line scan, evaluated in one batch."""
+LINE_SCAN_RTOL = 1e-3
+"""Relative cost decrease (-) for which a line scan's best point is continued."""
+LINE_SCAN_ITER = 4
+"""LM iterations after a line scan's best point."""
 
 
 def held_out_residuals(fitter: Fitter, fit: FitResult, iterations: int = 2) -> dict | None:
