@@ -253,3 +253,25 @@ def test_hidden_effect_is_found_on_a_bearing_layout(effect, tol, tmp_path):
     for name, t in tol.items():
         assert acc[0].params[name] == pytest.approx(case.truth_params[name], rel=t), name
     assert diag.final["excess_over_noise"] < 3.0
+
+
+def test_restored_sliders_get_a_stick_factor_per_group(tmp_path):
+    """coulomb_friction on a layout whose sliders the baseline left out: the model's default
+    stick stiffness (N/m) is written out for every slider and scaled with its group's
+    friction factor, and each group gets a ``k_stick_scale`` factor; at the start every
+    slider's stick stiffness is the default of the file's law."""
+    path = _per_group_layout(tmp_path)
+    ctx = _context(path)
+    rung = EXTENSIONS["coulomb_friction"].extend(baseline(ctx.file_spec, ctx, "stripped"), ctx)
+    names = [p.name for p in rung.params]
+    assert {"k_stick_scale[A]", "k_stick_scale[B]"} <= set(names)
+    default = {b.name: b.friction.k_stick_N_per_m for b in load_model(path).bearings if b.friction is not None}
+    m0 = model_from_spec(apply_paths(rung.spec, rung.params, rung.values), path)
+    assert {b.name: b.friction.k_stick_N_per_m for b in m0.bearings if b.friction is not None} == \
+        pytest.approx(default, rel=1e-12)
+    v = rung.values.copy()
+    v[names.index("k_stick_scale[A]")], v[names.index("friction_scale[B]")] = 3.0, 0.5
+    m = model_from_spec(apply_paths(rung.spec, rung.params, v), path)
+    got = {b.name: b.friction.k_stick_N_per_m for b in m.bearings if b.friction is not None}
+    assert got == pytest.approx({"A1": 3 * default["A1"], "A2": 3 * default["A2"],
+                                 "B1": 0.5 * default["B1"], "B2": 0.5 * default["B2"]}, rel=1e-12)

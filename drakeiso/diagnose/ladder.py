@@ -272,13 +272,19 @@ def documented_baseline(file_spec, ctx: Context) -> Rung:
     spec = copy.deepcopy(file_spec)
     for i, b in enumerate(spec.isolation.bearings):
         b.name = _bearing_name(b, i)  # extensions and removals find the file's bearings by name
-        if _is_slider(b) and not b.friction.stick_stiffness_N_per_m and friction_level(b.friction) > 0:
-            # the model's default stick stiffness written out, so that a factor can move it
-            law = resolve_friction(ctx.model_path or spec.name, f"isolation.bearings[{i}].friction", b.friction,
-                                    b.hysteresis.k0_N_per_m if b.hysteresis is not None else None)
-            b.friction.stick_stiffness_N_per_m = law.k_stick_N_per_m
+    _write_default_stick(spec, ctx)
     params = documented_calibration(spec, ctx) + _u0_params(ctx) + [_release_ramp()]
     return Rung(spec, params, np.array([p.initial for p in params]), (), "the model as documented, calibrated")
+
+
+def _write_default_stick(spec, ctx: Context) -> None:
+    """The model's default stick stiffness (N/m) written into every slider of ``spec`` with
+    friction and none given, so that a ``k_stick_scale`` factor can move it."""
+    for i, b in enumerate(spec.isolation.bearings):
+        if _is_slider(b) and not b.friction.stick_stiffness_N_per_m and friction_level(b.friction) > 0:
+            law = resolve_friction(ctx.model_path or spec.name, f"isolation.bearings[{i}].friction", b.friction,
+                                   b.hysteresis.k0_N_per_m if b.hysteresis is not None else None)
+            b.friction.stick_stiffness_N_per_m = law.k_stick_N_per_m
 
 
 def _release_ramp() -> Parameter:
@@ -731,6 +737,10 @@ def _restore_sliders(spec, ctx) -> list:
             new.append(P("F_slider" + _label(parts, label), _tied(spec, js, "friction.friction_force_N"),
                          0.1 * F, 10 * F, F, log=True))
         else:
+            # a stick stiffness the file leaves to the model's default (proportional to the
+            # force) is written out, and the scale multiplies it with the force, as the
+            # default would follow it (_friction_fields)
+            _write_default_stick(spec, ctx)
             paths = [f"isolation.bearings[{j}].friction.{a}" for j in js
                      for a in _friction_fields(spec.isolation.bearings[j].friction)]
             new.append(P("friction_scale" + _label(parts, label), "*" + ";".join(paths), 0.1, 10.0, 1.0, log=True))
@@ -763,6 +773,11 @@ def _extend_coulomb_friction(ext, rung, ctx, hint):
         new.append(P("mu", _tied(spec, fps, "fps.mu"), 0.005, 0.3, 0.03, log=True))
     if _slider_missing(rung, ctx):
         new += _restore_sliders(spec, ctx)
+        # the sliders' stick stiffness is as uncertain as in a documented baseline: one factor
+        # per group (started from STICK_SCAN by the diagnosis, drakeiso.diagnose.core)
+        _write_default_stick(spec, ctx)
+        have = {p.name for p in rung.params}
+        new += [p for p in _stick_scales(spec, ctx) if p.name not in have]
     out = rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
     return dc.replace(out, params=_retie_shift(out.params, spec))
 
