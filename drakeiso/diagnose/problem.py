@@ -585,14 +585,17 @@ class Fitter:
         return self._finish(x, pred, free, it, jacobian)
 
     def _line_scan(self, i, cost, x):
-        """Coordinate i scanned over ±``LINE_SCAN_HALF_WIDTH`` (unit coordinates) around x in
-        ``LINE_SCAN_POINTS`` points, the others held, in one batch; (cost, x, pred, r) of the
-        best point when it lowers the cost by more than ``LINE_SCAN_RTOL``, else None.  For a
-        coordinate along which LM creeps: with the stick stiffness of sliders, whose
-        transients the noise-level residual barely weighs, LM stopped at 9.3 on OpenSees
-        data of a frame3 layout (two 6 s releases at 200 Hz) whose cost along it falls
-        smoothly to its minimum at 13.5 (the simulator's 14.5)."""
-        grid = np.clip(x[i] + np.linspace(-LINE_SCAN_HALF_WIDTH, LINE_SCAN_HALF_WIDTH, LINE_SCAN_POINTS), 0.0, 1.0)
+        """Coordinate i scanned over its whole range (``LINE_SCAN_POINTS`` points evenly
+        spaced in unit coordinates, log-spaced for a log coordinate), the others held, in one
+        batch; (cost, x, pred, r) of the best point when it lowers the cost by more than
+        ``LINE_SCAN_RTOL``, else None.  For a coordinate along which the objective is
+        multi-modal or LM creeps, the stick stiffness of sliders: its transients ring at the
+        stick frequency, and the noise-level residual barely weighs them.  Measured: on
+        OpenSees data of a frame3 layout (two 6 s releases at 200 Hz) LM stopped at 9.3 where
+        the cost falls smoothly to its minimum at 13.5 (the simulator's 14.5); on drakeiso
+        data of the Solarino layout (truth 1) the baseline ended at 4.1 and 2.1× the noise
+        power, and μ(v) then "explained" the rest with the factor back at 0.9."""
+        grid = np.linspace(0.0, 1.0, LINE_SCAN_POINTS)
         xs = [np.where(np.arange(len(x)) == i, g, x) for g in grid]
         preds, vals = self.predict_units(xs)
         best = None
@@ -639,11 +642,9 @@ class Fitter:
 
 
 
-LINE_SCAN_HALF_WIDTH = 0.1
-"""Half width of a line scan in unit coordinates (-; a log coordinate over 0.03–30: a
-factor 2 each way)."""
-LINE_SCAN_POINTS = 11
-"""Points of a line scan, evaluated in one batch."""
+LINE_SCAN_POINTS = 21
+"""Points of a line scan over a coordinate's range, evaluated in one batch (a log
+coordinate over 0.03–30: steps of a factor 1.41)."""
 LINE_SCAN_RTOL = 1e-3
 """Relative cost decrease (-) for which a line scan's best point is continued."""
 LINE_SCAN_ITER = 4
