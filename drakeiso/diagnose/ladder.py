@@ -54,7 +54,9 @@ are ours (documented here because the papers do not fix them):
   0.1–10, a ``*`` path: the documented slider-to-slider ratios are kept); a group
   documented frictionless gets one friction force per slider ``F_slider`` (N, equal over
   the group; start 0.3 % of the layout's rubber k0 in total, or 3 % of the weight, log
-  0.1–10×).
+  0.1–10×).  Their stick stiffness, the model's default where the file gives none, is written
+  out (scaled with ``friction_scale``) and gets one ``k_stick_scale`` per group, as in the
+  documented baseline (its fit starts from STICK_SCAN and is line-scanned).
 * ``velocity_dependent_friction``: friction μ(v) = μ_fast − (μ_fast − μ_slow)·e^(−|v|/v_ref)
   (drakeiso.bearings.friction / fps); refines ``coulomb_friction``.  On layout sliders one
   slow-to-fast ratio ρ and one v_ref for all of them (a property of the sliding
