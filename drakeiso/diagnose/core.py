@@ -60,7 +60,7 @@ import numpy as np
 
 from drakeiso.diagnose.evidence import Evidence, evidence
 from drakeiso.diagnose.ladder import (BASELINE_POLISH, BASELINES, EXTENSIONS, REMOVALS, REMOVED, Context, baseline,
-                                      baseline_starts, friction_level, stick_coordinates, STICK_SCAN)
+                                      baseline_starts, friction_level, stick_coordinates, stick_starts)
 from drakeiso.diagnose import outcome as _outcome
 from drakeiso.bearings import registry
 from drakeiso.diagnose.problem import RELEASE_RAMP_PATH, ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
@@ -526,7 +526,7 @@ class Diagnoser:
         known = {p.name for p in cur.fit.rung.params}
         stick = [i for i in stick_coordinates(r_c) if r_c.params[i].name not in known]
         if stick:  # sliders that come back: their stick factor from STICK_SCAN, as in the baseline
-            starts = [np.where(np.isin(np.arange(len(v)), stick), f, v) for v in starts for f in STICK_SCAN]
+            starts = stick_starts(r_c, starts, stick)
             polish = max(polish, BASELINE_POLISH)
         f_c, fit_c = self._fit(r_c, starts=starts, search=max(self.o.search_generations, ext.search), polish=polish,
                                groups=2, line_scan=stick)

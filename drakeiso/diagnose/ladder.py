@@ -387,19 +387,24 @@ def stick_coordinates(rung: Rung) -> list:
     return [i for i, p in enumerate(rung.params) if _matches(p.name, "k_stick_scale*")]
 
 
+def stick_starts(rung: Rung, bases, idx) -> list:
+    """Each base vector with the stick-stiffness factors ``idx`` set to each of STICK_SCAN
+    (within their bounds)."""
+    out = []
+    for b in bases:
+        for f in STICK_SCAN:
+            v = np.array(b, float)
+            for i in idx:
+                v[i] = min(max(f, rung.params[i].lower), rung.params[i].upper)
+            out.append(v)
+    return out
+
+
 def baseline_starts(rung: Rung) -> list | None:
     """Starting vectors of a baseline fit: the rung's values with every ``k_stick_scale``
     set to each of STICK_SCAN (None when the rung has no stick-stiffness coordinate)."""
     idx = stick_coordinates(rung)
-    if not idx:
-        return None
-    out = []
-    for f in STICK_SCAN:
-        v = np.array(rung.values, float)
-        for i in idx:
-            v[i] = min(max(f, rung.params[i].lower), rung.params[i].upper)
-        out.append(v)
-    return out
+    return stick_starts(rung, [rung.values], idx) if idx else None
 
 
 def _stick_scales(spec, ctx) -> list:
@@ -730,19 +735,21 @@ def _restore_sliders(spec, ctx) -> list:
         js = [_rung_index(spec, ctx, i, restore=True) for i in idx]
         for i, j in zip(idx, js):
             spec.isolation.bearings[j].friction = copy.deepcopy(fb[i].friction)
-        if all(_documented_force(fb[i].friction) == 0 for i in idx):
+        frictionless = all(_documented_force(fb[i].friction) == 0 for i in idx)
+        if frictionless:
             for j in js:
                 f = spec.isolation.bearings[j].friction
                 spec.isolation.bearings[j].friction = FrictionSpec(
                     model="CCFM", friction_force_N=F, stick_stiffness_N_per_m=f.stick_stiffness_N_per_m,
                     slow_to_fast=f.slow_to_fast, velocity_scale_m_s=f.velocity_scale_m_s)
+        # a stick stiffness the file leaves to the model's default is written out (for a
+        # ``k_stick_scale``); a friction scale multiplies it with the force, as the default
+        # (proportional to the force) would follow it (_friction_fields)
+        _write_default_stick(spec, ctx)
+        if frictionless:
             new.append(P("F_slider" + _label(parts, label), _tied(spec, js, "friction.friction_force_N"),
                          0.1 * F, 10 * F, F, log=True))
         else:
-            # a stick stiffness the file leaves to the model's default (proportional to the
-            # force) is written out, and the scale multiplies it with the force, as the
-            # default would follow it (_friction_fields)
-            _write_default_stick(spec, ctx)
             paths = [f"isolation.bearings[{j}].friction.{a}" for j in js
                      for a in _friction_fields(spec.isolation.bearings[j].friction)]
             new.append(P("friction_scale" + _label(parts, label), "*" + ";".join(paths), 0.1, 10.0, 1.0, log=True))
@@ -777,7 +784,6 @@ def _extend_coulomb_friction(ext, rung, ctx, hint):
         new += _restore_sliders(spec, ctx)
         # the sliders' stick stiffness is as uncertain as in a documented baseline: one factor
         # per group (started from STICK_SCAN by the diagnosis, drakeiso.diagnose.core)
-        _write_default_stick(spec, ctx)
         have = {p.name for p in rung.params}
         new += [p for p in _stick_scales(spec, ctx) if p.name not in have]
     out = rung.with_params(new, [p.initial for p in new], ext.effect, ext.text, spec)
