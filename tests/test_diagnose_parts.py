@@ -587,3 +587,59 @@ def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
     nrmse_unguarded = unguarded.nrmse(unguarded.of(pred, {}))
     assert nrmse_guarded < 2e-3, nrmse_guarded
     assert nrmse_unguarded > 10 * nrmse_guarded, (nrmse_unguarded, nrmse_guarded)
+
+
+@pytest.mark.integration
+def test_no_extension_wins_over_a_stopped_current_model(tmp_path):
+    """Diagnoser._refit_current: drakeiso releases of BLOCK_SLIDERS (Coulomb sliders, documented exactly).  The current
+    model is the documented baseline stopped where LM had not reached (u0 +8 %, stick factor
+    4); the μ(v) candidate at the truth with slow_to_fast = 1 (no velocity dependence) beats
+    it by the acceptance test.  Refitted from that candidate's optimum, the current model
+    reaches the truth too: the refit is returned, at least 3× closer than the stopped one,
+    and the refinement (of the Coulomb friction the current model has) is rejected against
+    it."""
+    from drakeiso.diagnose.core import Candidate, DiagnoseOptions, Diagnoser
+    from drakeiso.diagnose.evidence import Evidence
+    from drakeiso.diagnose.ladder import EXTENSIONS, stick_coordinates
+    from drakeiso.io.dataset import Dataset, TestData, write_dataset
+    from drakeiso.io.model_file import load_model
+    from drakeiso.simulate import Excitation, simulate
+    doc = tmp_path / "block.yaml"
+    doc.write_text(BLOCK_SLIDERS)
+    model = load_model(doc)
+    rng = np.random.default_rng(3)
+    tests = []
+    for name, u0 in (("r1", 0.08), ("r2", 0.06)):
+        res = simulate(model, Excitation.release(u0, (1.0, 0.0)), 3.0, output_dt_s=0.005)
+        y = res.sensor_accelerations_m_s2
+        tests.append(TestData(name, "release", res.time_s, res.sensor_names,
+                              y + 0.01 * np.std(y) * rng.standard_normal(y.shape), direction=[1.0, 0.0],
+                              initial_displacement_m=u0))
+    data = write_dataset(tmp_path / "data.yaml", Dataset("block-sliders", tests))
+    d = Diagnoser(DiagnoseOptions(workers=1), log=None)
+    d.model_path = doc
+    d.file_spec, d.file_model, d.ds = load_inputs(doc, data)
+    d.input_hash, d.simulations = "refit", 0
+    ctx = Context.of(d.file_spec, d.ds, doc)
+    rung = baseline(d.file_spec, ctx)
+    d.nominal = rung.named()
+    names = [p.name for p in rung.params]
+    (i_stick,) = stick_coordinates(rung)
+    stopped = rung.values.copy()
+    stopped[i_stick] = 4.0
+    for name, u0 in (("u0[r1]", 0.08), ("u0[r2]", 0.06)):
+        stopped[names.index(name)] = 1.08 * u0
+    f0, fit0 = d._fit(rung, starts=[stopped], max_iter=0)
+    cur = Candidate(None, f0, fit0, d._held_out(f0, fit0), screened=True)
+    ext = EXTENSIONS["velocity_dependent_friction"]
+    r_v = ext.extend(rung, ctx, None)
+    truth = {"k_stick_scale": 1.0, "u0[r1]": 0.08, "u0[r2]": 0.06, "friction_scale": 1.0, "slow_to_fast": 1.0}
+    start = np.array([truth.get(p.name, v) for p, v in zip(r_v.params, r_v.values)])
+    f_v, fit_v = d._fit(r_v, starts=[start], max_iter=0)
+    c_v = d._compare(Evidence(ext.effect, 1.0, ""), f_v, fit_v, d._held_out(f_v, fit_v), cur, True)
+    assert c_v.accepted and c_v.gain > 0.5, c_v.gain
+    results = {ext.effect: c_v}
+    refit = d._refit_current(results, cur, ctx)
+    assert refit is not None and refit.fit.nrmse < fit0.nrmse / 3, (refit, fit0.nrmse)
+    assert abs(refit.fit.rung.named()["u0[r1]"] / 0.08 - 1) < 0.01
+    assert not results[ext.effect].accepted

@@ -37,6 +37,10 @@ Forward selection, per round:
     optimum — by z ≥ ``z_min`` and a gain ≥ ``refine_min_gain``; when the simpler effect is
     already in the current model (documented, or found in an earlier round), the
     refinement's gain over that model must reach ``refine_min_gain``;
+ 4b. before 4, the current model is refitted from the optimum of every accepted extension
+    (Diagnoser._refit_current): if a refit is better, it becomes the current model (the
+    baseline, before any finding) and every candidate of the round is compared with it
+    again, so that no effect is credited with the way out of a poor local optimum;
  5. the accepted finding with the largest gain is applied and the next round starts, until
     nothing significant is left or the residual is white at the noise level
     (excess over noise < ``white_excess``).
@@ -425,6 +429,12 @@ class Diagnoser:
                 for rem in REMOVALS.values():
                     if rem.applies(cur.fit.rung, ctx):
                         results[rem.name] = self._removal(rem, cur, ctx)
+            refit = self._refit_current(results, cur, ctx)
+            if refit is not None:  # a better optimum of the current model itself: not a finding
+                if not any(f.accepted for f in findings):  # still the baseline: its better optimum
+                    base = self._summary(refit.fitter, refit.fit, refit.held_out) | {"kind": self.o.baseline}
+                    base_ho, fits["baseline"] = refit.held_out, (refit.fitter, refit.fit)
+                cur = refit
             self._check_refinements(results, cur)
             new, best = self._findings(results, cur, rd)
             findings += new
@@ -528,8 +538,9 @@ class Diagnoser:
         if stick:  # sliders that come back: their stick factor from STICK_SCAN, as in the baseline
             starts = stick_starts(r_c, starts, stick)
             polish = max(polish, BASELINE_POLISH)
+        # every stick factor line-scanned: the candidate's other coordinates move its stick transients
         f_c, fit_c = self._fit(r_c, starts=starts, search=max(self.o.search_generations, ext.search), polish=polish,
-                               groups=2, line_scan=stick)
+                               groups=2, line_scan=stick_coordinates(r_c))
         gain_in = 1.0 - fit_c.nrmse / max(cur.fit.nrmse, 1e-300)
         screened = gain_in >= self.o.min_gain and _noise_z(cur.fit.residuals, fit_c.residuals,
                                                            f_c.res.sigma) >= self.o.z_min
@@ -545,6 +556,44 @@ class Diagnoser:
             c = dc.replace(c, accepted=False)
             self.log(f"  {e.effect} not better than the {ext.refines} of the current model (gain {c.gain:+.3f})")
         return c
+
+    def _recompare(self, res: "Candidate", cur: "Candidate") -> "Candidate":
+        """Candidate ``res`` compared again, against the current rung ``cur`` (no simulation)."""
+        dropped = None if res.kind == "extension" else len(cur.fit.rung.params) - len(res.fit.rung.params)
+        return self._compare(res.evidence, res.fitter, res.fit, res.held_out, cur, res.screened, dropped)
+
+    def _refit_current(self, results: dict, cur, ctx) -> "Candidate | None":
+        """The current model refitted from the optimum of each accepted extension (its
+        coordinates there; the extension's own ones dropped), the stick factors line-scanned:
+        a candidate wins only against the best optimum of the current model known, not
+        against a poor local one it has left by its search.  If a refit is better in sample,
+        the best one is returned and every candidate is compared with it again (what failed
+        against the old optimum stays failed; a refinement of an effect the current model
+        has needs ``refine_min_gain`` over it); else None."""
+        better = None
+        for eff, res in list(results.items()):
+            if not (res.accepted and res.kind == "extension"):
+                continue
+            rich = res.fit.rung.named()
+            r_cur = cur.fit.rung
+            start = np.array([rich.get(p.name, v) for p, v in zip(r_cur.params, r_cur.values)])
+            f2, fit2 = self._fit(r_cur, starts=[start, r_cur.values], line_scan=stick_coordinates(r_cur))
+            if fit2.nrmse < (better or cur).fit.nrmse * (1.0 - 1e-6):
+                better = Candidate(None, f2, fit2, self._held_out(f2, fit2), screened=True)
+                self.log(f"  current model refitted from the {eff} optimum: NRMSE {cur.fit.nrmse:.4f} -> "
+                         f"{fit2.nrmse:.4f}, held out {_nrmse(cur.held_out):.4f} -> {_nrmse(better.held_out):.4f}")
+        if better is None:
+            return None
+        for eff, res in list(results.items()):
+            again = self._recompare(res, better)
+            ok = again.accepted and res.accepted
+            ref = EXTENSIONS[eff].refines if eff in EXTENSIONS else ""
+            if ok and ref and ref not in results and not EXTENSIONS[ref].applies(cur.fit.rung, ctx) \
+                    and again.gain < self.o.refine_min_gain:
+                ok = False
+                self.log(f"  {eff} not better than the {ref} of the refitted current model (gain {again.gain:+.3f})")
+            results[eff] = dc.replace(again, accepted=ok)
+        return better
 
     def _check_refinements(self, results: dict, cur):
         """A refinement must beat what it refines.  The simpler model is first refitted from
