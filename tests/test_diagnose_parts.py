@@ -515,6 +515,25 @@ def test_ramp_delay_after_the_first_reversal_reads_opensees_slider_transients(tm
     assert blended < 0.03 and blended < averaged / 3, (blended, averaged)
 
 
+def _block_slider_releases(tmp_path, truth, seed):
+    """Two drakeiso releases (u0 0.08 and 0.06 m along x, 3 s at 200 Hz, 1 % noise, numpy
+    seed ``seed``) of the model file ``truth``; returns the dataset manifest's path."""
+    from drakeiso.io.dataset import Dataset, TestData, write_dataset
+    from drakeiso.io.model_file import load_model
+    from drakeiso.simulate import Excitation, simulate
+    model = load_model(truth)
+    rng = np.random.default_rng(seed)
+    tests = []
+    for name, u0 in (("r1", 0.08), ("r2", 0.06)):
+        res = simulate(model, Excitation.release(u0, (1.0, 0.0)), 3.0, output_dt_s=0.005)
+        y = res.sensor_accelerations_m_s2
+        tests.append(TestData(name, "release", res.time_s, res.sensor_names,
+                              y + 0.01 * np.std(y) * rng.standard_normal(y.shape), direction=[1.0, 0.0],
+                              initial_displacement_m=u0))
+    data = write_dataset(tmp_path / "data.yaml", Dataset("block-sliders", tests))
+    return data
+
+
 @pytest.mark.integration
 def test_line_scan_continues_a_creeping_stick_stiffness(tmp_path):
     """Fitter's line scan (the baseline's, on k_stick_scale): drakeiso releases of
@@ -525,24 +544,12 @@ def test_line_scan_continues_a_creeping_stick_stiffness(tmp_path):
     needle (cost 3.0 at the truth, 58–65 at ±12 %): ρ is a point of the scan's grid,
     0.03·1000^(15/20)."""
     from drakeiso.diagnose.ladder import stick_coordinates
-    from drakeiso.io.dataset import Dataset, TestData, write_dataset
-    from drakeiso.io.model_file import load_model
-    from drakeiso.simulate import Excitation, simulate
     truth = tmp_path / "truth.yaml"
     truth.write_text(BLOCK_SLIDERS)
     doc = tmp_path / "block.yaml"
     rho = 0.03 * 1000.0 ** (15 / 20)
     doc.write_text(BLOCK_SLIDERS.replace("stick_stiffness_N_per_m: 2.0e9", f"stick_stiffness_N_per_m: {2.0e9 / rho!r}"))
-    model = load_model(truth)
-    rng = np.random.default_rng(7)
-    tests = []
-    for name, u0 in (("r1", 0.08), ("r2", 0.06)):
-        res = simulate(model, Excitation.release(u0, (1.0, 0.0)), 3.0, output_dt_s=0.005)
-        y = res.sensor_accelerations_m_s2
-        tests.append(TestData(name, "release", res.time_s, res.sensor_names,
-                              y + 0.01 * np.std(y) * rng.standard_normal(y.shape), direction=[1.0, 0.0],
-                              initial_displacement_m=u0))
-    data = write_dataset(tmp_path / "data.yaml", Dataset("block-sliders", tests))
+    data = _block_slider_releases(tmp_path, truth, 7)
     spec, _, ds = load_inputs(doc, data)
     ctx = Context.of(spec, ds, doc)
     rung = baseline(spec, ctx)
@@ -591,9 +598,9 @@ def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
 
 @pytest.mark.integration
 def test_no_extension_wins_over_a_stopped_current_model(tmp_path):
-    """Diagnoser._refit_current: drakeiso releases of BLOCK_SLIDERS (Coulomb sliders, documented exactly).  The current
-    model is the documented baseline stopped where LM had not reached (u0 +8 %, stick factor
-    4); the μ(v) candidate at the truth with slow_to_fast = 1 (no velocity dependence) beats
+    """Diagnoser._refit_current: drakeiso releases of BLOCK_SLIDERS (Coulomb sliders,
+    documented exactly).  The current model is the documented baseline stopped where LM had
+    not reached (u0 +8 %, stick factor 4); the μ(v) candidate at the truth with slow_to_fast = 1 (no velocity dependence) beats
     it by the acceptance test.  Refitted from that candidate's optimum, the current model
     reaches the truth too: the refit is returned, at least 3× closer than the stopped one,
     and the refinement (of the Coulomb friction the current model has) is rejected against
@@ -601,21 +608,9 @@ def test_no_extension_wins_over_a_stopped_current_model(tmp_path):
     from drakeiso.diagnose.core import Candidate, DiagnoseOptions, Diagnoser
     from drakeiso.diagnose.evidence import Evidence
     from drakeiso.diagnose.ladder import EXTENSIONS, stick_coordinates
-    from drakeiso.io.dataset import Dataset, TestData, write_dataset
-    from drakeiso.io.model_file import load_model
-    from drakeiso.simulate import Excitation, simulate
     doc = tmp_path / "block.yaml"
     doc.write_text(BLOCK_SLIDERS)
-    model = load_model(doc)
-    rng = np.random.default_rng(3)
-    tests = []
-    for name, u0 in (("r1", 0.08), ("r2", 0.06)):
-        res = simulate(model, Excitation.release(u0, (1.0, 0.0)), 3.0, output_dt_s=0.005)
-        y = res.sensor_accelerations_m_s2
-        tests.append(TestData(name, "release", res.time_s, res.sensor_names,
-                              y + 0.01 * np.std(y) * rng.standard_normal(y.shape), direction=[1.0, 0.0],
-                              initial_displacement_m=u0))
-    data = write_dataset(tmp_path / "data.yaml", Dataset("block-sliders", tests))
+    data = _block_slider_releases(tmp_path, doc, 3)
     d = Diagnoser(DiagnoseOptions(workers=1), log=None)
     d.model_path = doc
     d.file_spec, d.file_model, d.ds = load_inputs(doc, data)
