@@ -549,12 +549,17 @@ class Diagnoser:
         self.log(f"  {e.effect}: NRMSE {fit_c.nrmse:.4f}, held out {_nrmse(cur.held_out):.4f} -> {_nrmse(ho_c):.4f} "
                  f"(gain {c.gain:+.3f}, z {c.z:.1f}, block z {c.block_z:.1f}, dBIC {c.delta_bic:.0f}) "
                  f"{'significant' if c.accepted else ''}")
-        if c.accepted and ext.refines and not EXTENSIONS[ext.refines].applies(cur.fit.rung, ctx) \
-                and c.gain < self.o.refine_min_gain:
-            # what it refines is in the current rung (documented or found before): the same
-            # bar as against a simpler candidate of its own round (_check_refinements)
-            c = dc.replace(c, accepted=False)
-            self.log(f"  {e.effect} not better than the {ext.refines} of the current model (gain {c.gain:+.3f})")
+        return self._refinement_bar(e.effect, c, cur, ctx)
+
+    def _refinement_bar(self, effect, c: "Candidate", cur, ctx) -> "Candidate":
+        """Candidate ``c`` of ``effect``, rejected when the effect refines one the current
+        rung already has (documented or found before) and its gain over that rung is below
+        ``refine_min_gain``: the same bar as against a simpler candidate of its own round
+        (_check_refinements)."""
+        ref = EXTENSIONS[effect].refines if effect in EXTENSIONS else ""
+        if c.accepted and ref and not EXTENSIONS[ref].applies(cur.fit.rung, ctx) and c.gain < self.o.refine_min_gain:
+            self.log(f"  {effect} not better than the {ref} of the current model (gain {c.gain:+.3f})")
+            return dc.replace(c, accepted=False)
         return c
 
     def _recompare(self, res: "Candidate", cur: "Candidate") -> "Candidate":
@@ -586,13 +591,8 @@ class Diagnoser:
             return None
         for eff, res in list(results.items()):
             again = self._recompare(res, better)
-            ok = again.accepted and res.accepted
-            ref = EXTENSIONS[eff].refines if eff in EXTENSIONS else ""
-            if ok and ref and ref not in results and not EXTENSIONS[ref].applies(cur.fit.rung, ctx) \
-                    and again.gain < self.o.refine_min_gain:
-                ok = False
-                self.log(f"  {eff} not better than the {ref} of the refitted current model (gain {again.gain:+.3f})")
-            results[eff] = dc.replace(again, accepted=ok)
+            results[eff] = self._refinement_bar(eff, dc.replace(again, accepted=again.accepted and res.accepted),
+                                                better, ctx)
         return better
 
     def _check_refinements(self, results: dict, cur):
