@@ -34,7 +34,10 @@ effect among the accepted findings), ``false_findings`` (accepted findings of ef
 hidden, removals ``unsupported:<effect>`` included), ``excess_over_noise_gt3`` (final
 residual power > 3× the noise power) and whether the outcome then says ``unexplained`` (the
 rate of ``unexplained_reported`` among those must be 100 %).  A source that cannot generate
-the case (OpenSees: FPS, μ(v)) is recorded as ``not generated``, not failed.
+the case (OpenSees: FPS, μ(v)) is recorded as ``not generated``, not failed.  A resumed sweep
+refuses (exit 2, one line) a finished case run under other ``--tests``, ``--duration``,
+``--rate``, ``--nominal`` or ``--rounds``; a worker process that dies ends the sweep with a
+one-line error (exit 1), and the same command resumes it.
 """
 import argparse
 import json
@@ -43,6 +46,7 @@ import tempfile
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from drakeiso.diagnose.ladder import EFFECTS
@@ -96,6 +100,22 @@ def run_one(effect, source, draw, n_tests, duration):
     except Exception as e:  # noqa: BLE001 - a case that cannot run is recorded, not fatal
         return {"effect": effect, "source": source, "seed": seed, "building": building, "error": f"{type(e).__name__}: {e}",
                 "trace": traceback.format_exc(limit=3), "correct": False, "wall_time_s": time.time() - t0}
+
+
+def _finished(futs: dict, out: Path):
+    """(i, result) of each case as it finishes, its result first written atomically to
+    ``futs[future]``; a worker process that dies ends the sweep with a one-line error and exit
+    code 1 (the finished cases stay, the same command resumes)."""
+    for i, f in enumerate(as_completed(futs), 1):
+        try:
+            r = f.result()
+        except BrokenProcessPool:
+            print(f"error: a worker process died (killed: out of memory or a signal) after {i - 1} of "
+                  f"{len(futs)} cases; every finished case is kept in {out}: run the same command again "
+                  "to resume", file=sys.stderr)
+            raise SystemExit(1) from None
+        atomic_write_json(futs[f], r)
+        yield i, r
 
 
 def summarize(out: Path, effects, sources):
@@ -202,7 +222,7 @@ def _rate(n, d):
 
 def summarize_layout(out: Path, cases, sources) -> dict:
     """Per source and case: counts and rates of the scores (module docstring); per source:
-    the rates over all cases."""
+    the rates over all cases and the commits (``code``) that ran them."""
     rows, total = {}, {}
     for src in sources:
         every = []
@@ -229,7 +249,7 @@ def summarize_layout(out: Path, cases, sources) -> dict:
         hidden = [r for r in every if r["effects"] != ["none"]]
         pair = [r for r in every if r["secondary_found"] is not None]
         gt3 = [r for r in every if r["excess_over_noise_gt3"]]
-        total[src] = {"cases": len(every),
+        total[src] = {"cases": len(every), "code": sorted({str(r.get("code", "unknown")) for r in every}),
                       "principal_correct_rate": _rate(sum(r["principal_correct"] for r in hidden), len(hidden)),
                       "secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
                       "false_finding_rate_on_none": _rate(sum(bool(r["false_findings"]) for r in none), len(none)),
@@ -240,6 +260,23 @@ def summarize_layout(out: Path, cases, sources) -> dict:
 
 def _fmt(v):
     return "-" if v is None else f"{v:.2f}"
+
+
+def resumed_mismatch(path: Path, settings: dict):
+    """None if the finished case ``path`` was run with ``settings`` (tests, duration_s, rate_hz,
+    nominal, max_rounds), else a one-line message naming the file and the first field that
+    differs: a resumed sweep never mixes cases run under different conditions."""
+    try:
+        r = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        return f"{path}: not a readable case result ({e}); delete it to run the case again"
+    for k, v in settings.items():
+        if k not in r:
+            return f"{path}: field {k!r} missing; delete it to run the case again"
+        if (list(r[k]) if isinstance(v, list) else r[k]) != v:
+            return (f"{path}: field {k!r} is {r[k]!r}, this sweep's is {v!r}; resume with the same options "
+                    "or give another --out")
+    return None
 
 
 def layout_main(a) -> int:
@@ -260,6 +297,8 @@ def layout_main(a) -> int:
         return 2
     sources = [s for s in a.sources.split(",") if s]
     duration = 20.0 if a.duration is None else a.duration
+    settings = {"tests": a.tests, "duration_s": duration, "rate_hz": a.rate, "nominal": list(nominal),
+                "max_rounds": a.rounds}
     todo = []  # draw-major order: an interrupted sweep covers every case and source evenly
     for d in range(a.draws):
         for c in cases:
@@ -267,13 +306,14 @@ def layout_main(a) -> int:
                 path = a.out / "layout" / src / "+".join(c) / f"{layout_seed(c, d)}.json"
                 if not path.exists():
                     todo.append((c, src, d, path))
+                elif (bad := resumed_mismatch(path, settings)) is not None:
+                    print(f"error: {bad}", file=sys.stderr)
+                    return 2
     print(f"{len(todo)} layout cases to run ({a.workers} workers)", flush=True)
     with ProcessPoolExecutor(a.workers) as pool:
         futs = {pool.submit(run_layout_one, c, src, d, a.tests, duration, a.rate, nominal, a.rounds): path
                 for c, src, d, path in todo}
-        for i, f in enumerate(as_completed(futs), 1):
-            r = f.result()
-            atomic_write_json(futs[f], r)
+        for i, r in _finished(futs, a.out):
             what = (f"ERROR {r['error']}" if "error" in r else f"not generated: {r['not_generated']}"
                     if "not_generated" in r else
                     f"applied {'+'.join(r['applied']) or 'nothing'}: principal "
@@ -295,7 +335,7 @@ def layout_main(a) -> int:
         print(f"{src}: {v['cases']} cases; principal correct {_fmt(v['principal_correct_rate'])}, secondary found "
               f"{_fmt(v['secondary_found_rate'])}, false findings on none {_fmt(v['false_finding_rate_on_none'])}, "
               f"unexplained reported when excess > 3: {_fmt(v['unexplained_reported_rate'])} "
-              f"({v['excess_over_noise_gt3']} cases)")
+              f"({v['excess_over_noise_gt3']} cases); code {', '.join(v['code']) or '-'}")
     print(f"summary: {a.out / 'layout' / 'summary.json'}")
     return 0
 
@@ -334,9 +374,7 @@ def main(argv=None):
     print(f"{len(todo)} cases to run ({a.workers} workers)", flush=True)
     with ProcessPoolExecutor(a.workers) as pool:
         futs = {pool.submit(run_one, eff, src, d, a.tests, a.duration): path for eff, src, d, path in todo}
-        for i, f in enumerate(as_completed(futs), 1):
-            r = f.result()
-            atomic_write_json(futs[f], r)
+        for i, r in _finished(futs, a.out):
             print(f"[{i}/{len(todo)}] {r['source']:8s} {r['effect']:28s} seed {r['seed']}: "
                   + (f"ERROR {r['error']}" if "error" in r else f"principal {r['principal']:28s} "
                      f"{'ok' if r['correct'] else 'WRONG'} ({r['wall_time_s']:.0f} s)"), flush=True)

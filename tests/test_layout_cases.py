@@ -343,3 +343,35 @@ def test_sweep_scoring():
     assert s["principal_correct"] and s["principal"] == "none" and s["secondary_found"] is None
     assert sweep.layout_seed(("none",), 0) != sweep.layout_seed(("torsion",), 0) != \
         sweep.layout_seed(("torsion", "coulomb_friction"), 0)
+
+
+def test_sweep_resume_refuses_cases_run_under_other_conditions(tmp_path, capsys):
+    sweep = _sweep()
+    seed = sweep.layout_seed(("none",), 0)
+    done = tmp_path / "layout" / "drake" / "none" / f"{seed}.json"
+    done.parent.mkdir(parents=True)
+    done.write_text(json.dumps({"tests": 3, "duration_s": 20.0, "rate_hz": 200.0, "nominal": [0.05, 0.1],
+                                "max_rounds": 3}))
+    argv = ["--layout", "--effects", "none", "--sources", "drake", "--draws", "1", "--out", str(tmp_path)]
+    # same conditions: the finished case is not run again
+    assert sweep.resumed_mismatch(done, {"tests": 3, "duration_s": 20.0, "rate_hz": 200.0,
+                                         "nominal": [0.05, 0.1], "max_rounds": 3}) is None
+    assert sweep.main(argv + ["--tests", "2"]) == 2  # returns before any case is drawn
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and str(done) in err and "'tests' is 3" in err
+    done.write_text("{")
+    assert sweep.main(argv) == 2
+    assert "not a readable case result" in capsys.readouterr().err
+
+
+def test_sweep_reports_a_dead_worker_in_one_line(tmp_path, capsys):
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+    sweep = _sweep()
+    with ProcessPoolExecutor(1) as pool:
+        futs = {pool.submit(os._exit, 9): tmp_path / "case.json"}
+        with pytest.raises(SystemExit) as e:
+            list(sweep._finished(futs, tmp_path))
+    assert e.value.code == 1 and not (tmp_path / "case.json").exists()
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "worker process died" in err and "run the same command again" in err
