@@ -22,7 +22,7 @@ effect can be found):
     python scripts/diagnose_sweep.py --layout --draws 3 --sources drake,opensees
         [--effects none,torsion,...] [--pairs default | --pairs torsion+coulomb_friction,...]
         [--tests 3] [--duration 20] [--rate 200] [--nominal 0.05,0.10] [--rounds 3]
-        [--workers 2] [--out out/diagnose_sweep]
+        [--workers 2] [--out out/diagnose_sweep] [--summarize]
 
 Cases: every effect of ``--effects`` alone and every primary+secondary pair of ``--pairs``
 (``default``: drakeiso.validation.layouts.PAIRS); draw d of a case is on frame3, solarino,
@@ -37,7 +37,8 @@ rate of ``unexplained_reported`` among those must be 100 %).  A source that cann
 the case (OpenSees: FPS, μ(v)) is recorded as ``not generated``, not failed.  A resumed sweep
 refuses (exit 2, one line) a finished case run under other ``--tests``, ``--duration``,
 ``--rate``, ``--nominal`` or ``--rounds``; a worker process that dies ends the sweep with a
-one-line error (exit 1), and the same command resumes it.
+one-line error (exit 1), and the same command resumes it.  ``--summarize`` runs nothing and
+summarizes the cases already finished.
 """
 import argparse
 import json
@@ -304,9 +305,12 @@ def layout_main(a) -> int:
         for c in cases:
             for src in sources:
                 path = a.out / "layout" / src / "+".join(c) / f"{layout_seed(c, d)}.json"
-                if not path.exists():
+                if not path.exists() and not a.summarize:
                     todo.append((c, src, d, path))
-                elif (bad := resumed_mismatch(path, settings)) is not None:
+    for c in cases:  # every finished case that the summary counts
+        for src in sources:
+            for path in sorted((a.out / "layout" / src / "+".join(c)).glob("*.json")):
+                if (bad := resumed_mismatch(path, settings)) is not None:
                     print(f"error: {bad}", file=sys.stderr)
                     return 2
     print(f"{len(todo)} layout cases to run ({a.workers} workers)", flush=True)
@@ -356,6 +360,8 @@ def main(argv=None):
     ap.add_argument("--pairs", nargs="?", const="default", default="",
                     help="layout mode: primary+secondary cases, 'default' (layouts.PAIRS) or a+b,c+d")
     ap.add_argument("--rounds", type=int, default=3, help="layout mode: DiagnoseOptions.max_rounds")
+    ap.add_argument("--summarize", action="store_true", help="layout mode: run nothing, summarize the finished "
+                    "cases")
     a = ap.parse_args(argv)
     if a.layout:
         return layout_main(a)

@@ -350,9 +350,16 @@ def test_sweep_resume_refuses_cases_run_under_other_conditions(tmp_path, capsys)
     seed = sweep.layout_seed(("none",), 0)
     done = tmp_path / "layout" / "drake" / "none" / f"{seed}.json"
     done.parent.mkdir(parents=True)
-    done.write_text(json.dumps({"tests": 3, "duration_s": 20.0, "rate_hz": 200.0, "nominal": [0.05, 0.1],
-                                "max_rounds": 3}))
-    argv = ["--layout", "--effects", "none", "--sources", "drake", "--draws", "1", "--out", str(tmp_path)]
+    record = {"effects": ["none"], "source": "drake", "tests": 3, "duration_s": 20.0, "rate_hz": 200.0,
+              "nominal": [0.05, 0.1], "max_rounds": 3, "final_excess_over_noise": 1.1, "wall_time_s": 60.0,
+              "code": "abc1234", **sweep.score(("none",), [], 1.1, "none")}
+    done.write_text(json.dumps(record))
+    argv = ["--layout", "--effects", "none", "--sources", "drake", "--draws", "2", "--out", str(tmp_path)]
+    # --summarize runs nothing (draw 1 is not run) and counts the finished case
+    assert sweep.main(argv + ["--summarize"]) == 0
+    s = json.loads((tmp_path / "layout" / "summary.json").read_text())["per_source"]["drake"]
+    assert s["cases"] == 1 and s["false_finding_rate_on_none"] == 0.0 and s["code"] == ["abc1234"]
+    assert "0 layout cases to run" in capsys.readouterr().out
     # same conditions: the finished case is not run again
     assert sweep.resumed_mismatch(done, {"tests": 3, "duration_s": 20.0, "rate_hz": 200.0,
                                          "nominal": [0.05, 0.1], "max_rounds": 3}) is None
