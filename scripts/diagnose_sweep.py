@@ -221,10 +221,25 @@ def _rate(n, d):
     return n / d if d else None
 
 
+def _layout_totals(every: list) -> dict:
+    """The rates over the finished cases ``every`` (summarize_layout)."""
+    none = [r for r in every if r["effects"] == ["none"]]
+    hidden = [r for r in every if r["effects"] != ["none"]]
+    pair = [r for r in every if r["secondary_found"] is not None]
+    gt3 = [r for r in every if r["excess_over_noise_gt3"]]
+    return {"cases": len(every), "code": sorted({str(r.get("code", "unknown")) for r in every}),
+            "principal_correct_rate": _rate(sum(r["principal_correct"] for r in hidden), len(hidden)),
+            "secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
+            "false_finding_rate_on_none": _rate(sum(bool(r["false_findings"]) for r in none), len(none)),
+            "excess_over_noise_gt3": len(gt3),
+            "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3))}
+
+
 def summarize_layout(out: Path, cases, sources) -> dict:
-    """Per source and case: counts and rates of the scores (module docstring); per source:
-    the rates over all cases and the commits (``code``) that ran them."""
-    rows, total = {}, {}
+    """Per source and case: counts and rates of the scores (module docstring); per source
+    (and ``all`` sources pooled, when more than one): the rates over all cases and the
+    commits (``code``) that ran them."""
+    rows, total, pooled = {}, {}, []
     for src in sources:
         every = []
         for effects in cases:
@@ -246,16 +261,10 @@ def summarize_layout(out: Path, cases, sources) -> dict:
                 "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3)),
                 "max_final_excess_over_noise": max((r["final_excess_over_noise"] for r in done), default=None),
                 "mean_wall_time_s": _rate(sum(r["wall_time_s"] for r in done), len(done))}
-        none = [r for r in every if r["effects"] == ["none"]]
-        hidden = [r for r in every if r["effects"] != ["none"]]
-        pair = [r for r in every if r["secondary_found"] is not None]
-        gt3 = [r for r in every if r["excess_over_noise_gt3"]]
-        total[src] = {"cases": len(every), "code": sorted({str(r.get("code", "unknown")) for r in every}),
-                      "principal_correct_rate": _rate(sum(r["principal_correct"] for r in hidden), len(hidden)),
-                      "secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
-                      "false_finding_rate_on_none": _rate(sum(bool(r["false_findings"]) for r in none), len(none)),
-                      "excess_over_noise_gt3": len(gt3),
-                      "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3))}
+        total[src] = _layout_totals(every)
+        pooled += every
+    if len(sources) > 1:
+        total["all"] = _layout_totals(pooled)
     return {"per_case": rows, "per_source": total}
 
 

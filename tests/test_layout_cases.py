@@ -354,11 +354,16 @@ def test_sweep_resume_refuses_cases_run_under_other_conditions(tmp_path, capsys)
               "nominal": [0.05, 0.1], "max_rounds": 3, "final_excess_over_noise": 1.1, "wall_time_s": 60.0,
               "code": "abc1234", **sweep.score(("none",), [], 1.1, "none")}
     done.write_text(json.dumps(record))
-    argv = ["--layout", "--effects", "none", "--sources", "drake", "--draws", "2", "--out", str(tmp_path)]
-    # --summarize runs nothing (draw 1 is not run) and counts the finished case
+    other = tmp_path / "layout" / "opensees" / "none" / f"{seed}.json"
+    other.parent.mkdir(parents=True)
+    other.write_text(json.dumps(record | {"source": "opensees", "code": "def5678",
+                                          **sweep.score(("none",), [], 1.1, "none")}))
+    argv = ["--layout", "--effects", "none", "--sources", "drake,opensees", "--draws", "2", "--out", str(tmp_path)]
+    # --summarize runs nothing (draw 1 is not run) and counts the finished cases, per source and pooled
     assert sweep.main(argv + ["--summarize"]) == 0
-    s = json.loads((tmp_path / "layout" / "summary.json").read_text())["per_source"]["drake"]
-    assert s["cases"] == 1 and s["false_finding_rate_on_none"] == 0.0 and s["code"] == ["abc1234"]
+    s = json.loads((tmp_path / "layout" / "summary.json").read_text())["per_source"]
+    assert s["drake"]["cases"] == 1 and s["drake"]["false_finding_rate_on_none"] == 0.0
+    assert s["drake"]["code"] == ["abc1234"] and s["all"]["cases"] == 2 and s["all"]["code"] == ["abc1234", "def5678"]
     assert "0 layout cases to run" in capsys.readouterr().out
     # same conditions: the finished case is not run again
     assert sweep.resumed_mismatch(done, {"tests": 3, "duration_s": 20.0, "rate_hz": 200.0,
