@@ -339,9 +339,9 @@ def layout_main(a) -> int:
                   f"({r['wall_time_s']:.0f} s)", flush=True)
     s = summarize_layout(a.out, cases, sources)
     atomic_write_json(a.out / "layout" / "summary.json", s)
-    print(f"\n{'source/case':55s} cases n/g err principal secondary false excess>3 unexplained|>3")
+    print(f"\n{'source/case':62s} cases n/g err principal secondary false excess>3 unexplained|>3")
     for k, v in s["per_case"].items():
-        print(f"{k:55s} {v['cases']:5d} {v['not_generated']:3d} {v['errors']:3d} "
+        print(f"{k:62s} {v['cases']:5d} {v['not_generated']:3d} {v['errors']:3d} "
               f"{_fmt(v['principal_correct_rate']):>9s} {_fmt(v['secondary_found_rate']):>9s} "
               f"{v['with_false_findings']:5d} {v['excess_over_noise_gt3']:8d} {_fmt(v['unexplained_reported_rate']):>13s}")
     for src, v in s["per_source"].items():
