@@ -310,11 +310,11 @@ def layout_main(a) -> int:
     settings = {"tests": a.tests, "duration_s": duration, "rate_hz": a.rate, "nominal": list(nominal),
                 "max_rounds": a.rounds}
     todo = []  # draw-major order: an interrupted sweep covers every case and source evenly
-    for d in range(a.draws):
+    for d in range(0 if a.summarize else a.draws):
         for c in cases:
             for src in sources:
                 path = a.out / "layout" / src / "+".join(c) / f"{layout_seed(c, d)}.json"
-                if not path.exists() and not a.summarize:
+                if not path.exists():
                     todo.append((c, src, d, path))
     for c in cases:  # every finished case that the summary counts
         for src in sources:

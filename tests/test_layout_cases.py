@@ -356,8 +356,7 @@ def test_sweep_resume_refuses_cases_run_under_other_conditions(tmp_path, capsys)
     done.write_text(json.dumps(record))
     other = tmp_path / "layout" / "opensees" / "none" / f"{seed}.json"
     other.parent.mkdir(parents=True)
-    other.write_text(json.dumps(record | {"source": "opensees", "code": "def5678",
-                                          **sweep.score(("none",), [], 1.1, "none")}))
+    other.write_text(json.dumps(record | {"source": "opensees", "code": "def5678"}))
     argv = ["--layout", "--effects", "none", "--sources", "drake,opensees", "--draws", "2", "--out", str(tmp_path)]
     # --summarize runs nothing (draw 1 is not run) and counts the finished cases, per source and pooled
     assert sweep.main(argv + ["--summarize"]) == 0
