@@ -597,6 +597,55 @@ def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
 
 
 @pytest.mark.integration
+@pytest.mark.integration
+def test_staged_start_fits_only_the_new_coordinates_and_the_amplitudes(tmp_path):
+    """Diagnoser._staged on drakeiso releases of a frame3 layout with a trilinear truth: one
+    staged start from the documented values and one with the stick factor at the current
+    optimum's (4, not the default 1).  In each, only u_B, k2/k1, the release amplitudes and
+    the ramp move, every other coordinate stays exactly at its start, and the staged cost is
+    below the best of the scanned starts it came from."""
+    from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
+    from drakeiso.diagnose.ladder import EXTENSIONS, stick_coordinates
+    from drakeiso.identify.params import TEST_U0_PATH
+    from drakeiso.diagnose.problem import RELEASE_RAMP_PATH
+    from drakeiso.validation.layouts import draw_layout_case, write_layout_case
+
+    case = draw_layout_case("frame3", ("trilinear_hysteresis",), 5, n_tests=2, duration_s=2.0, rate_hz=100.0)
+    model, data = write_layout_case(case, tmp_path, "drake")
+    d = Diagnoser(DiagnoseOptions(workers=1), log=None)
+    d.model_path = model
+    d.file_spec, d.file_model, d.ds = load_inputs(model, data)
+    d.input_hash, d.simulations = "staged", 0
+    ctx = Context.of(d.file_spec, d.ds, model)
+    doc = baseline(d.file_spec, ctx)
+    cur = baseline(d.file_spec, ctx)
+    (i_stick,) = stick_coordinates(cur)
+    names = [p.name for p in cur.params]
+    cur.values[i_stick] = 4.0
+    cur.values[names.index("k1_scale")] = 1.07
+    ext = EXTENSIONS["trilinear_hysteresis"]
+    r_c = ext.extend(cur, ctx)
+    known = set(names)
+    nominal = np.array([doc.named().get(p.name, v) for p, v in zip(r_c.params, r_c.values)])
+    staged = d._staged(ext, r_c, nominal, known, ctx)
+    assert len(staged) == 2
+    free = [i for i, p in enumerate(r_c.params)
+            if p.name not in known or p.path in (TEST_U0_PATH, RELEASE_RAMP_PATH)]
+    assert {r_c.params[i].name for i in free} >= {"u_B", "k2_ratio", "u0[release1]", "u0[release2]"}
+    held = [i for i in range(len(r_c.params)) if i not in free]
+    from drakeiso.diagnose.core import _rung_step
+    f = Fitter(r_c, model, d.ds, _rung_step(r_c, model, d.o.step_s, None))
+
+    def costs(vs):
+        preds, vals = f.predict_units([np.array([p.to_unit(x) for p, x in zip(r_c.params, v)]) for v in vs])
+        return [0.5 * float(r @ r) for r in (f.res.stack(f.residual_of(q, w)) for q, w in zip(preds, vals))]
+    for s, stick in zip(staged, (1.0, 4.0)):
+        start = nominal.copy()
+        start[i_stick] = stick
+        assert np.allclose(s[held], start[held], rtol=1e-12, atol=0.0)
+        assert costs([s])[0] < min(costs(ext.starts(r_c, [start], ctx)))
+
+
 def test_no_extension_wins_over_a_stopped_current_model(tmp_path):
     """Diagnoser._refit_current: drakeiso releases of BLOCK_SLIDERS (Coulomb sliders,
     documented exactly).  The current model is the documented baseline stopped where LM had

@@ -67,6 +67,7 @@ from drakeiso.diagnose.ladder import (BASELINE_POLISH, BASELINES, EXTENSIONS, RE
                                       baseline_starts, friction_level, stick_coordinates, stick_starts)
 from drakeiso.diagnose import outcome as _outcome
 from drakeiso.bearings import registry
+from drakeiso.identify.params import TEST_U0_PATH
 from drakeiso.diagnose.problem import RELEASE_RAMP_PATH, ORIENTATION, FitPool, Fitter, apply_paths, held_out_residuals
 from drakeiso.errors import InputError
 from drakeiso.io.atomic import atomic_write_bytes
@@ -227,6 +228,10 @@ def _rung_step(rung, model_path, step_s, starts=None):
     return h
 
 
+STAGE_ITER = 6
+"""LM iterations of the first stage of a staged start (Diagnoser._staged), over the new
+coordinates and the release amplitudes only."""
+
 STEP_MARGIN = 0.8
 """Fraction of RK3's stability limit used as the fixed step of a flexible rung: room for
 the fit to stiffen λk and λc by ~20–50 % before candidates are rejected as unstable."""
@@ -317,15 +322,16 @@ class Diagnoser:
         atomic_write_bytes(path, pickle.dumps(value))
         return value
 
-    def _fit(self, rung, starts=None, search=0, polish=0, groups=1, max_iter=None, line_scan=()):
+    def _fit(self, rung, starts=None, search=0, polish=0, groups=1, max_iter=None, line_scan=(), free=None):
         f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s, starts))
         max_iter = self.o.max_iter if max_iter is None else max_iter
 
         def run():
-            r = f.fit(starts=starts, max_iter=max_iter, search_generations=search, polish=polish, groups=groups,
-                      line_scan=line_scan)
+            r = f.fit(starts=starts, free=free, max_iter=max_iter, search_generations=search, polish=polish,
+                      groups=groups, line_scan=line_scan)
             return r, f.simulations
-        r, n = self._cached(self._key("fit", rung, starts, (search, polish, groups, max_iter, tuple(line_scan))), run)
+        opts = (search, polish, groups, max_iter, tuple(line_scan)) + ((tuple(free),) if free is not None else ())
+        r, n = self._cached(self._key("fit", rung, starts, opts), run)
         self.simulations += n
         return f, r
 
@@ -532,15 +538,16 @@ class Diagnoser:
         for i, p in enumerate(r_c.params):
             if p.name in self.nominal:
                 nominal[i] = self.nominal[p.name]
-        starts, polish = ext.starts(r_c, [r_c.values, nominal], ctx), ext.polish
         known = {p.name for p in cur.fit.rung.params}
+        bases = [r_c.values, nominal] + (self._staged(ext, r_c, nominal, known, ctx) if ext.stage else [])
+        starts, polish = ext.starts(r_c, bases, ctx), ext.polish
         stick = [i for i in stick_coordinates(r_c) if r_c.params[i].name not in known]
         if stick:  # sliders that come back: their stick factor from STICK_SCAN, as in the baseline
             starts = stick_starts(r_c, starts, stick)
             polish = max(polish, BASELINE_POLISH)
         # every stick factor line-scanned: the candidate's other coordinates move its stick transients
         f_c, fit_c = self._fit(r_c, starts=starts, search=max(self.o.search_generations, ext.search), polish=polish,
-                               groups=2, line_scan=stick_coordinates(r_c))
+                               groups=len(bases), line_scan=stick_coordinates(r_c))
         gain_in = 1.0 - fit_c.nrmse / max(cur.fit.nrmse, 1e-300)
         screened = gain_in >= self.o.min_gain and _noise_z(cur.fit.residuals, fit_c.residuals,
                                                            f_c.res.sigma) >= self.o.z_min
@@ -550,6 +557,28 @@ class Diagnoser:
                  f"(gain {c.gain:+.3f}, z {c.z:.1f}, block z {c.block_z:.1f}, dBIC {c.delta_bic:.0f}) "
                  f"{'significant' if c.accepted else ''}")
         return self._refinement_bar(e.effect, c, cur, ctx)
+
+    def _staged(self, ext, r_c, nominal, known, ctx) -> list:
+        """The documented starts of ``ext.stage`` (ladder.Extension.stage): the nominal values,
+        once as they are and once with the stick-stiffness factors at the current optimum's
+        (no file documents them: the model's default and the fitted value are the two known
+        ones), each with the extension's new coordinates and the release amplitudes and ramp
+        fitted alone (STAGE_ITER LM iterations from the best of the extension's scan); the
+        values (SI) at those optima."""
+        bases = [nominal.copy()]
+        stick = [i for i in stick_coordinates(r_c) if r_c.params[i].name in known]
+        if stick and not np.allclose(nominal[stick], r_c.values[stick]):
+            fitted = nominal.copy()
+            fitted[stick] = r_c.values[stick]
+            bases.append(fitted)
+        free = [i for i, p in enumerate(r_c.params)
+                if p.name not in known or p.path in (TEST_U0_PATH, RELEASE_RAMP_PATH)]
+        out = []
+        for b in bases:
+            _, fit = self._fit(r_c, starts=ext.starts(r_c, [b], ctx), max_iter=STAGE_ITER, free=free)
+            self.log(f"  {ext.effect}: documented values with the new coordinates fitted alone: NRMSE {fit.nrmse:.4f}")
+            out.append(np.array(fit.rung.values, float))
+        return out
 
     def _refinement_bar(self, effect, c: "Candidate", cur, ctx) -> "Candidate":
         """Candidate ``c`` of ``effect``, rejected when the effect refines one the current
