@@ -526,7 +526,8 @@ class Diagnoser:
     def _candidate(self, e, cur, ctx) -> "Candidate | None":
         """The current rung extended by effect ``e``, fitted from two starts — the current
         optimum (which may have bent to mimic the missing effect) and the documented
-        values, each with the new coordinates' start — and compared with the current rung;
+        values, each with the new coordinates' start; for an extension with ``stage`` also
+        the staged documented starts (:meth:`_staged`) — and compared with the current rung;
         held-out tests only when it is significant in sample (a held-out gain is not
         larger than the in-sample one).  None if the extension does not apply."""
         ext = EXTENSIONS[e.effect]
@@ -539,7 +540,9 @@ class Diagnoser:
             if p.name in self.nominal:
                 nominal[i] = self.nominal[p.name]
         known = {p.name for p in cur.fit.rung.params}
-        bases = [r_c.values, nominal] + (self._staged(ext, r_c, nominal, known, ctx) if ext.stage else [])
+        bases = [r_c.values, nominal]
+        if ext.stage is not None and ext.stage(r_c):
+            bases += self._staged(ext, r_c, nominal, known, ctx)
         starts, polish = ext.starts(r_c, bases, ctx), ext.polish
         stick = [i for i in stick_coordinates(r_c) if r_c.params[i].name not in known]
         if stick:  # sliders that come back: their stick factor from STICK_SCAN, as in the baseline
@@ -559,7 +562,7 @@ class Diagnoser:
         return self._refinement_bar(e.effect, c, cur, ctx)
 
     def _staged(self, ext, r_c, nominal, known, ctx) -> list:
-        """The documented starts of ``ext.stage`` (ladder.Extension.stage): the nominal values,
+        """The staged documented starts (ladder.Extension.stage): the nominal values,
         once as they are and once with the stick-stiffness factors at the current optimum's
         (no file documents them: the model's default and the fitted value are the two known
         ones), each with the extension's new coordinates and the release amplitudes and ramp

@@ -545,9 +545,9 @@ class Extension:
     friction than the data shows — and the fit (Solarino, ρ = 0.25, v_ref 0.074 m/s, u_d0
     4.7 mm) ended in the local optimum ρ = 0.73, v_ref 0.017 m/s, u_d0 3.0 mm."""
 
-    stage: bool = False
-    """Also start from the documented values with the effect's own coordinates and the
-    release amplitudes fitted alone first (``Diagnoser._staged``; the stick-stiffness
+    stage: typing.Callable = None
+    """(rung) -> whether to also start from the documented values with the effect's own
+    coordinates and the release amplitudes fitted alone first (``Diagnoser._staged``; the stick-stiffness
     factors, which no file documents, at the current optimum's): the current optimum has
     bent to mimic the missing effect, and from the plain documented values LM bends the
     same coordinates again before the new ones find their place.  Measured on OpenSees data
@@ -555,7 +555,8 @@ class Extension:
     0.46; baseline NRMSE 0.310 with u_y ×0.68 and stick factor 17.6): from the two plain
     starts the trilinear fit ended at NRMSE 0.268 (k2/k1 at its start 0.80, stick factor
     30); with the staged ones (first stage 0.279 from the default stick factor) at 0.183,
-    held-out gain 0.37, ahead of μ(v)'s 0.21."""
+    held-out gain 0.37, ahead of μ(v)'s 0.21.  Trilinear: on bearing layouts only (the
+    lumped device's fit is the one measured on the Solarino story, docs/solarino_story)."""
 
     adjust: typing.Callable = None
     """(rung, names, start) -> the start with the coordinates that the scanned value trades
@@ -899,6 +900,11 @@ K2_START_RATIO = 1.0 - 1e-9
 coordinate to multiply; the ratio's value is k2/k1 to 1e-9."""
 
 
+def _is_layout(rung) -> bool:
+    """Whether the rung's isolation is written bearing by bearing (no lumped device)."""
+    return rung.spec.isolation.lumped is None
+
+
 def _extend_trilinear_layout(ext, rung, ctx):
     """BHM → THM for the rubber bearings of a layout: per group one u_B and one k2/k1."""
     from drakeiso.diagnose.problem import apply_paths
@@ -1016,7 +1022,8 @@ EXTENSIONS = {
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B*", (0.6, 1.0, 1.5)), polish=6, adjust=_keep_release_force, stage=True,
+                                      scan=("u_B*", (0.6, 1.0, 1.5)), polish=6, adjust=_keep_release_force,
+                                      stage=_is_layout,
                                       applies_when=_applies_trilinear_hysteresis, build=_extend_trilinear_hysteresis),
     "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics",
                                    applies_when=_applies_large_deformation, build=_extend_large_deformation),
