@@ -597,6 +597,17 @@ def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
 
 
 @pytest.mark.integration
+def _bare_diagnoser(model, data, tag):
+    """A Diagnoser with its inputs loaded and no fit run (to call its steps one by one), and
+    the fit context."""
+    from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
+    d = Diagnoser(DiagnoseOptions(workers=1), log=None)
+    d.model_path = model
+    d.file_spec, d.file_model, d.ds = load_inputs(model, data)
+    d.input_hash, d.simulations = tag, 0
+    return d, Context.of(d.file_spec, d.ds, model)
+
+
 @pytest.mark.integration
 def test_staged_start_fits_only_the_new_coordinates_and_the_amplitudes(tmp_path):
     """Diagnoser._staged on drakeiso releases of a frame3 layout with a trilinear truth: one
@@ -604,7 +615,6 @@ def test_staged_start_fits_only_the_new_coordinates_and_the_amplitudes(tmp_path)
     optimum's (4, not the default 1).  In each, only u_B, k2/k1, the release amplitudes and
     the ramp move, every other coordinate stays exactly at its start, and the staged cost is
     below the best of the scanned starts it came from."""
-    from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
     from drakeiso.diagnose.ladder import EXTENSIONS, stick_coordinates
     from drakeiso.identify.params import TEST_U0_PATH
     from drakeiso.diagnose.problem import RELEASE_RAMP_PATH
@@ -612,11 +622,7 @@ def test_staged_start_fits_only_the_new_coordinates_and_the_amplitudes(tmp_path)
 
     case = draw_layout_case("frame3", ("trilinear_hysteresis",), 5, n_tests=2, duration_s=2.0, rate_hz=100.0)
     model, data = write_layout_case(case, tmp_path, "drake")
-    d = Diagnoser(DiagnoseOptions(workers=1), log=None)
-    d.model_path = model
-    d.file_spec, d.file_model, d.ds = load_inputs(model, data)
-    d.input_hash, d.simulations = "staged", 0
-    ctx = Context.of(d.file_spec, d.ds, model)
+    d, ctx = _bare_diagnoser(model, data, "staged")
     doc = baseline(d.file_spec, ctx)
     cur = baseline(d.file_spec, ctx)
     (i_stick,) = stick_coordinates(cur)
@@ -654,17 +660,13 @@ def test_no_extension_wins_over_a_stopped_current_model(tmp_path):
     reaches the truth too: the refit is returned, at least 3× closer than the stopped one,
     and the refinement (of the Coulomb friction the current model has) is rejected against
     it."""
-    from drakeiso.diagnose.core import Candidate, DiagnoseOptions, Diagnoser
+    from drakeiso.diagnose.core import Candidate
     from drakeiso.diagnose.evidence import Evidence
     from drakeiso.diagnose.ladder import EXTENSIONS, stick_coordinates
     doc = tmp_path / "block.yaml"
     doc.write_text(BLOCK_SLIDERS)
     data = _block_slider_releases(tmp_path, doc, 3)
-    d = Diagnoser(DiagnoseOptions(workers=1), log=None)
-    d.model_path = doc
-    d.file_spec, d.file_model, d.ds = load_inputs(doc, data)
-    d.input_hash, d.simulations = "refit", 0
-    ctx = Context.of(d.file_spec, d.ds, doc)
+    d, ctx = _bare_diagnoser(doc, data, "refit")
     rung = baseline(d.file_spec, ctx)
     d.nominal = rung.named()
     names = [p.name for p in rung.params]
