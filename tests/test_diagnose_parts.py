@@ -167,18 +167,16 @@ def test_trilinear_layout_keeps_k2_over_k1_bearing_by_bearing(layout_trilinear):
 def test_trilinear_starts_keep_the_release_force(layout_trilinear):
     """Each adjusted trilinear start has the bilinear start's restoring force at the release
     (Iwan backbones written here: BHM k1·u + (k0 − k1)·u_y, THM k2·u + (k1 − k2)·u_B +
-    (k0 − k1)·u_y past u_B) in every rubber bearing, and is paired with the plain start; the
-    starts scan u_B and k2/k1 together."""
+    (k0 − k1)·u_y past u_B) in every rubber bearing, and is paired with the plain start."""
     from drakeiso.diagnose.ladder import EXTENSIONS
     from drakeiso.identify.params import TEST_U0_PATH, apply_paths
 
     ctx, rung, rt = layout_trilinear
     starts = EXTENSIONS["trilinear_hysteresis"].starts(rt, [rt.values], ctx)
-    assert len(starts) == 18  # u_B × k2/k1 scan, each plain and adjusted
+    assert len(starts) == 6
     names = [p.name for p in rt.params]
-    assert sorted({round(v[names.index("k2_ratio")], 12) for v in starts}) == [0.5, 0.65, 0.8]
     u0 = [i for i, p in enumerate(rt.params) if p.path == TEST_U0_PATH]
-    moved = clipped = 0
+    moved = 0
     for plain, adj in zip(starts[::2], starts[1::2]):
         others = [i for i in range(len(names)) if i not in u0]
         assert np.array_equal(plain[others], adj[others])
@@ -196,12 +194,8 @@ def test_trilinear_starts_keep_the_release_force(layout_trilinear):
                 f_bhm = h.k1_N_per_m * ub + (h.k0_N_per_m - h.k1_N_per_m) * h.u_y_m
                 f_thm = (h.k2_N_per_m * ua + (h.k1_N_per_m - h.k2_N_per_m) * h.u_B_m
                          + (h.k0_N_per_m - h.k1_N_per_m) * h.u_y_m)
-                if ua == rt.params[i].upper:  # the amplitude's bound: as close as it allows
-                    assert f_thm < f_bhm
-                    clipped += 1
-                else:
-                    assert f_thm == pytest.approx(f_bhm, rel=1e-6)
-    assert moved > clipped
+                assert f_thm == pytest.approx(f_bhm, rel=1e-6)
+    assert moved > 0
 
 
 @pytest.mark.integration

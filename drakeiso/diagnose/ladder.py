@@ -527,15 +527,6 @@ class Extension:
     """(parameter, relative factors of its start) tried as starting points in one batch:
     the extensions' objectives are not convex in these (phase of a burst, sign of an
     eccentricity, size of a friction force)."""
-    scan_values: tuple = ()
-    """(parameter pattern, absolute values) set in every coordinate matching it, each
-    start of ``scan`` once per value: a second new coordinate that trades against the
-    first.  Trilinear: k2/k1 ∈ (0.5, 0.65, 0.8) with each u_B.  From k2/k1 = 0.8 alone
-    the fit of OpenSees data of office5 (trilinear truth u_B 0.075 m, k2/k1 0.68; release
-    amplitudes 0.123 and 0.101 m) ended at u_B 0.085 m with the amplitudes at 0.120 and
-    0.099 m, NRMSE 0.0556 (also after 40 CMA-ES generations from there); with the k2/k1 scan
-    at u_B 0.078 m, NRMSE 0.0450 (from the true values: 0.041), against the calibrated
-    baseline's 0.058."""
     polish: int = 0
     """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
     for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
@@ -589,8 +580,7 @@ class Extension:
 
     def starts(self, rung: Rung, bases, ctx: Context) -> list:
         """Starting vectors: each base vector × the scan factors of the scanned parameter
-        (torsion: absolute eccentricities, fractions of the plan extent) × the values of
-        ``scan_values``, each also adjusted (``adjust``)."""
+        (torsion: absolute eccentricities, fractions of the plan extent)."""
         if not self.scan:
             return list(bases)
         pat, factors = self.scan
@@ -601,24 +591,18 @@ class Extension:
         i = idx[0]
         p = rung.params[i]
         level = next((k for k, n in enumerate(names) if self.keep_mean and _matches(n, self.keep_mean)), None)
-        pat2, values = self.scan_values or ("", ())
-        idx2 = [k for k, n in enumerate(names) if pat2 and _matches(n, pat2)]
-        values = values if idx2 else (None,)
         out = []
         for b in bases:
             for f in factors:
-                for w in values:
-                    v = np.array(b, float)
-                    v[i] = f * ctx.plan_extent_m if pat.startswith("e_") else f * b[i]
-                    v[i] = min(max(v[i], p.lower), p.upper)
-                    for k in idx2:
-                        v[k] = min(max(w, rung.params[k].lower), rung.params[k].upper)
-                    if level is not None:
-                        v = self._keep_mean(rung, names, b, v, i, level)
-                    out.append(v)
-                    adjusted = self.adjust(rung, names, v.copy()) if self.adjust is not None else None
-                    if adjusted is not None:
-                        out.append(adjusted)
+                v = np.array(b, float)
+                v[i] = f * ctx.plan_extent_m if pat.startswith("e_") else f * b[i]
+                v[i] = min(max(v[i], p.lower), p.upper)
+                if level is not None:
+                    v = self._keep_mean(rung, names, b, v, i, level)
+                out.append(v)
+                adjusted = self.adjust(rung, names, v.copy()) if self.adjust is not None else None
+                if adjusted is not None:
+                    out.append(adjusted)
         return out
 
     @staticmethod
@@ -1038,8 +1022,7 @@ EXTENSIONS = {
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B*", (0.6, 1.0, 1.5)), scan_values=("k2_ratio*", (0.5, 0.65, 0.8)),
-                                      polish=6, adjust=_keep_release_force,
+                                      scan=("u_B*", (0.6, 1.0, 1.5)), polish=6, adjust=_keep_release_force,
                                       stage=_is_layout,
                                       applies_when=_applies_trilinear_hysteresis, build=_extend_trilinear_hysteresis),
     "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics",
