@@ -596,7 +596,6 @@ def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
     assert nrmse_unguarded > 10 * nrmse_guarded, (nrmse_unguarded, nrmse_guarded)
 
 
-@pytest.mark.integration
 def _bare_diagnoser(model, data, tag):
     """A Diagnoser with its inputs loaded and no fit run (to call its steps one by one), and
     the fit context."""
@@ -615,6 +614,7 @@ def test_staged_start_fits_only_the_new_coordinates_and_the_amplitudes(tmp_path)
     optimum's (4, not the default 1).  In each, only u_B, k2/k1, the release amplitudes and
     the ramp move, every other coordinate stays exactly at its start, and the staged cost is
     below the best of the scanned starts it came from."""
+    from drakeiso.diagnose.core import _rung_step
     from drakeiso.diagnose.ladder import EXTENSIONS, stick_coordinates
     from drakeiso.identify.params import TEST_U0_PATH
     from drakeiso.diagnose.problem import RELEASE_RAMP_PATH
@@ -639,7 +639,6 @@ def test_staged_start_fits_only_the_new_coordinates_and_the_amplitudes(tmp_path)
             if p.name not in known or p.path in (TEST_U0_PATH, RELEASE_RAMP_PATH)]
     assert {r_c.params[i].name for i in free} >= {"u_B", "k2_ratio", "u0[release1]", "u0[release2]"}
     held = [i for i in range(len(r_c.params)) if i not in free]
-    from drakeiso.diagnose.core import _rung_step
     f = Fitter(r_c, model, d.ds, _rung_step(r_c, model, d.o.step_s, None))
 
     def costs(vs):
@@ -652,6 +651,7 @@ def test_staged_start_fits_only_the_new_coordinates_and_the_amplitudes(tmp_path)
         assert costs([s])[0] < min(costs(ext.starts(r_c, [start], ctx)))
 
 
+@pytest.mark.integration
 def test_no_extension_wins_over_a_stopped_current_model(tmp_path):
     """Diagnoser._refit_current: drakeiso releases of BLOCK_SLIDERS (Coulomb sliders,
     documented exactly).  The current model is the documented baseline stopped where LM had
