@@ -221,18 +221,24 @@ def _rate(n, d):
     return n / d if d else None
 
 
+def _pair_and_excess_rates(done: list) -> dict:
+    """Over finished cases: the rate of secondaries found (pairs only), the count of final
+    residuals above 3× the noise and the rate of ``unexplained`` among them."""
+    pair = [r for r in done if r["secondary_found"] is not None]
+    gt3 = [r for r in done if r["excess_over_noise_gt3"]]
+    return {"secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
+            "excess_over_noise_gt3": len(gt3),
+            "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3))}
+
+
 def _layout_totals(every: list) -> dict:
     """The rates over the finished cases ``every`` (summarize_layout)."""
     none = [r for r in every if r["effects"] == ["none"]]
     hidden = [r for r in every if r["effects"] != ["none"]]
-    pair = [r for r in every if r["secondary_found"] is not None]
-    gt3 = [r for r in every if r["excess_over_noise_gt3"]]
     return {"cases": len(every), "code": sorted({str(r.get("code", "unknown")) for r in every}),
             "principal_correct_rate": _rate(sum(r["principal_correct"] for r in hidden), len(hidden)),
-            "secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
             "false_finding_rate_on_none": _rate(sum(bool(r["false_findings"]) for r in none), len(none)),
-            "excess_over_noise_gt3": len(gt3),
-            "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3))}
+            **_pair_and_excess_rates(every)}
 
 
 def summarize_layout(out: Path, cases, sources) -> dict:
@@ -249,16 +255,12 @@ def summarize_layout(out: Path, cases, sources) -> dict:
             err = [r for r in res if "error" in r]
             done = [r for r in res if r not in ng and r not in err]
             every += done
-            gt3 = [r for r in done if r["excess_over_noise_gt3"]]
-            pair = [r for r in done if r["secondary_found"] is not None]
             rows[f"{src}/{key}"] = {
                 "source": src, "case": key, "cases": len(res), "not_generated": len(ng), "errors": len(err),
                 "principal_correct": sum(r["principal_correct"] for r in done),
                 "principal_correct_rate": _rate(sum(r["principal_correct"] for r in done), len(done)),
-                "secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
                 "with_false_findings": sum(bool(r["false_findings"]) for r in done),
-                "excess_over_noise_gt3": len(gt3),
-                "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3)),
+                **_pair_and_excess_rates(done),
                 "max_final_excess_over_noise": max((r["final_excess_over_noise"] for r in done), default=None),
                 "mean_wall_time_s": _rate(sum(r["wall_time_s"] for r in done), len(done))}
         total[src] = _layout_totals(every)
