@@ -222,11 +222,15 @@ def _rate(n, d):
 
 
 def _pair_and_excess_rates(done: list) -> dict:
-    """Over finished cases: the rate of secondaries found (pairs only), the count of final
-    residuals above 3× the noise and the rate of ``unexplained`` among them."""
+    """Over finished cases: the rate of secondaries found (pairs only), the rate of pairs with
+    both hidden effects accepted in either order (``both_found_rate``; ``principal_correct``
+    also asks that the primary be applied first), the count of final residuals above 3× the
+    noise and the rate of ``unexplained`` among them."""
     pair = [r for r in done if r["secondary_found"] is not None]
     gt3 = [r for r in done if r["excess_over_noise_gt3"]]
+    both = sum(set(r["effects"]) <= set(r["accepted"]) for r in pair)
     return {"secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
+            "both_found_rate": _rate(both, len(pair)),
             "excess_over_noise_gt3": len(gt3),
             "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3))}
 
@@ -348,7 +352,7 @@ def layout_main(a) -> int:
               f"{v['with_false_findings']:5d} {v['excess_over_noise_gt3']:8d} {_fmt(v['unexplained_reported_rate']):>13s}")
     for src, v in s["per_source"].items():
         print(f"{src}: {v['cases']} cases; principal correct {_fmt(v['principal_correct_rate'])}, secondary found "
-              f"{_fmt(v['secondary_found_rate'])}, false findings on none {_fmt(v['false_finding_rate_on_none'])}, "
+              f"{_fmt(v['secondary_found_rate'])} (both of a pair {_fmt(v['both_found_rate'])}), false findings on none {_fmt(v['false_finding_rate_on_none'])}, "
               f"unexplained reported when excess > 3: {_fmt(v['unexplained_reported_rate'])} "
               f"({v['excess_over_noise_gt3']} cases); code {', '.join(v['code']) or '-'}")
     print(f"summary: {a.out / 'layout' / 'summary.json'}")

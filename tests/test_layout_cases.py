@@ -345,6 +345,24 @@ def test_sweep_scoring():
         sweep.layout_seed(("torsion", "coulomb_friction"), 0)
 
 
+def test_sweep_summary_counts_a_pair_found_in_either_order(tmp_path):
+    sweep = _sweep()
+    F = lambda e, rd, gain: type("F", (), dict(effect=e, round=rd, gain=gain, accepted=True,  # noqa: E731
+                                               kind="extension"))
+    pair = ("torsion", "coulomb_friction")
+    runs = {"reversed": [F("coulomb_friction", 1, 0.6), F("torsion", 2, 0.2)],  # both, secondary first
+            "secondary_only": [F("coulomb_friction", 1, 0.6)]}
+    folder = tmp_path / "layout" / "drake" / "+".join(pair)
+    folder.mkdir(parents=True)
+    for i, found in enumerate(runs.values()):
+        rec = {"effects": list(pair), "final_excess_over_noise": 1.0, "wall_time_s": 1.0,
+               **sweep.score(pair, found, 1.0, "finding")}
+        (folder / f"{i}.json").write_text(json.dumps(rec))
+    s = sweep.summarize_layout(tmp_path, [pair], ["drake"])["per_source"]["drake"]
+    assert s["principal_correct_rate"] == 0.0 and s["secondary_found_rate"] == 1.0
+    assert s["both_found_rate"] == 0.5
+
+
 def test_sweep_resume_refuses_cases_run_under_other_conditions(tmp_path, capsys):
     sweep = _sweep()
     seed = sweep.layout_seed(("none",), 0)
