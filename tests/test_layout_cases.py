@@ -326,10 +326,14 @@ def _sweep():
     return mod
 
 
+def _finding(effect, rd, gain, acc=True, kind="extension"):
+    """A stand-in for a diagnosis finding, as the sweep's score reads it."""
+    return type("F", (), dict(effect=effect, round=rd, gain=gain, accepted=acc, kind=kind))
+
+
 def test_sweep_scoring():
     sweep = _sweep()
-    F = lambda e, rd, gain, acc=True, kind="extension": type("F", (), dict(effect=e, round=rd, gain=gain,  # noqa: E731
-                                                                            accepted=acc, kind=kind))
+    F = _finding
     # round 1: two accepted, the larger gain is applied; round 2: the secondary
     found = [F("coulomb_friction", 1, 0.2), F("torsion", 1, 0.5), F("trilinear_hysteresis", 1, 0.9, acc=False),
              F("coulomb_friction", 2, 0.1)]
@@ -347,8 +351,7 @@ def test_sweep_scoring():
 
 def test_sweep_summary_counts_a_pair_found_in_either_order(tmp_path):
     sweep = _sweep()
-    F = lambda e, rd, gain: type("F", (), dict(effect=e, round=rd, gain=gain, accepted=True,  # noqa: E731
-                                               kind="extension"))
+    F = _finding
     pair = ("torsion", "coulomb_friction")
     runs = {"reversed": [F("coulomb_friction", 1, 0.6), F("torsion", 2, 0.2)],  # both, secondary first
             "secondary_only": [F("coulomb_friction", 1, 0.6)]}
