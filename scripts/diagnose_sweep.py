@@ -352,7 +352,8 @@ def layout_main(a) -> int:
               f"{v['with_false_findings']:5d} {v['excess_over_noise_gt3']:8d} {_fmt(v['unexplained_reported_rate']):>13s}")
     for src, v in s["per_source"].items():
         print(f"{src}: {v['cases']} cases; principal correct {_fmt(v['principal_correct_rate'])}, secondary found "
-              f"{_fmt(v['secondary_found_rate'])} (both of a pair {_fmt(v['both_found_rate'])}), false findings on none {_fmt(v['false_finding_rate_on_none'])}, "
+              f"{_fmt(v['secondary_found_rate'])} (both of a pair {_fmt(v['both_found_rate'])}), "
+              f"false findings on none {_fmt(v['false_finding_rate_on_none'])}, "
               f"unexplained reported when excess > 3: {_fmt(v['unexplained_reported_rate'])} "
               f"({v['excess_over_noise_gt3']} cases); code {', '.join(v['code']) or '-'}")
     print(f"summary: {a.out / 'layout' / 'summary.json'}")
