@@ -127,6 +127,25 @@ def test_weighted_factor_path_multiplies_each_field_by_its_own_factor(tmp_path):
         model_fields(spec, "~isolation.bearings[0].hysteresis.k0_N_per_m")
 
 
+def test_proportional_path_sets_the_first_field_and_carries_the_others(tmp_path):
+    """``^a;b;c`` with value v: a ← v, b and c ← b·v/a₀ and c·v/a₀ (a₀: a's documented
+    value), so they keep their documented proportion to a; a factor on b applied in the
+    same candidate compounds with it; the default start is a₀."""
+    from drakeiso.identify.params import load_spec
+
+    spec = load_model_spec(_model(tmp_path))
+    f = [f"isolation.bearings[{i}].friction.friction_force_N" for i in (2, 3)]
+    path = "^" + ";".join(f)
+    out = apply_paths(spec, [_param(path, 100.0, 1e4)], [5.0e3])
+    assert [b.friction.friction_force_N for b in out.isolation.bearings[2:]] == pytest.approx(
+        [5.0e3, 5.0e3 * F0_N[1] / F0_N[0]], rel=1e-15)
+    out = apply_paths(spec, [_param(path, 100.0, 1e4), _param("*" + f[1])], [5.0e3, 2.0])
+    assert out.isolation.bearings[3].friction.friction_force_N == pytest.approx(2 * 5.0e3 * F0_N[1] / F0_N[0])
+    assert [b.friction.friction_force_N for b in spec.isolation.bearings[2:]] == list(F0_N)
+    params, _ = load_spec(_spec_file(tmp_path, [f"{{name: F, path: '{path}', lower: 100, upper: 10000}}"]), spec, [], {})
+    assert params[0].initial == F0_N[0]
+
+
 def test_star_expands_to_the_bearings_that_have_the_field(tmp_path):
     spec = load_model_spec(_model(tmp_path))
     got = expand_path(spec, "isolation.bearings[*].friction.friction_force_N")
@@ -151,6 +170,10 @@ def test_star_expands_to_the_bearings_that_have_the_field(tmp_path):
      "parameters[0].path", "only a list of bearings has groups"),
     ("{name: a, path: '*isolation.bearings[*].hysteresis.k0_N_per_m;', lower: 0.5, upper: 2}",
      "parameters[0].path", "empty path"),
+    ("{name: a, path: '^isolation.bearings[*].friction.friction_force_N', lower: -5, upper: 2}",
+     "parameters[0].lower", "needs bounds of the sign"),
+    ("{name: a, path: '^isolation.bearings[*].friction.slope_N_per_m', lower: 0.5, upper: 2}",
+     "parameters[0].lower", "(documented 0.0)"),
 ])
 def test_bad_paths_fail_at_load_with_file_and_field(tmp_path, param, field, words):
     model = _model(tmp_path)

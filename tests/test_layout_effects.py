@@ -17,7 +17,8 @@ from drakeiso.diagnose.ladder import EXTENSIONS, Context, baseline
 from drakeiso.diagnose.problem import FitProblem, apply_paths
 from drakeiso.errors import InputError
 from drakeiso.io.dataset import Dataset, TestData
-from drakeiso.io.model_file import bearing_groups, group_bearings, load_model, load_model_spec, model_from_spec
+from drakeiso.io.model_file import (FrictionSpec, bearing_groups, group_bearings, load_model, load_model_spec,
+                                    model_from_spec, resolve_friction)
 from drakeiso.simulate import Excitation, simulate
 
 MASS_KG = 1.0e5
@@ -156,7 +157,9 @@ def test_per_group_friction_scale_equals_the_lumped_sum(tmp_path):
 
 def test_frictionless_sliders_get_a_force_and_rubber_groups_keep_their_ratios(tmp_path):
     """A slider group documented frictionless gets one force per slider (equal over the
-    group); the baseline scales each rubber group's documented k0 and k1; trilinear_hysteresis
+    group), with a stick stiffness that follows it as the model's default does (the law
+    resolved from the same force with no stick stiffness given; a ``k_stick_scale``
+    multiplies that); the baseline scales each rubber group's documented k0 and k1; trilinear_hysteresis
     gives each rubber group one u_B and one k2/k1, each bearing keeping its own k1
     (k2 = ratio·k1, also under a k1 scale)."""
     lines = _rubber(group="soft")[:2] + _rubber(k0=2 * K0_N_PER_M, group="stiff")[2:] + [
@@ -177,6 +180,13 @@ def test_frictionless_sliders_get_a_force_and_rubber_groups_keep_their_ratios(tm
     m = model_from_spec(apply_paths(rung.spec, rung.params, v), path)
     by = {b.name: b for b in m.bearings}
     assert by["S0"].friction.F0_N == by["S1"].friction.F0_N == 1234.0
+    default = resolve_friction(path, "f", FrictionSpec(model="CCFM", friction_force_N=1234.0), None).k_stick_N_per_m
+    ks = names.index("k_stick_scale")
+    assert by["S0"].friction.k_stick_N_per_m == by["S1"].friction.k_stick_N_per_m == pytest.approx(
+        default * v[ks], rel=1e-12)
+    v[ks] = 7.0
+    by = {b.name: b for b in model_from_spec(apply_paths(rung.spec, rung.params, v), path).bearings}
+    assert by["S1"].friction.k_stick_N_per_m == pytest.approx(7.0 * default, rel=1e-12)
     for name, k0, k1, uB, r in (("R0", 1e6, 0.65e6, 0.6, 0.7), ("R1", 1e6, 0.65e6, 0.6, 0.7),
                                 ("R2", 1.6e6, 1e6, 0.9, 0.4), ("R3", 1.6e6, 1e6, 0.9, 0.4)):
         h = by[name].hysteresis

@@ -55,8 +55,11 @@ are ours (documented here because the papers do not fix them):
   documented frictionless gets one friction force per slider ``F_slider`` (N, equal over
   the group; start 0.3 % of the layout's rubber k0 in total, or 3 % of the weight, log
   0.1–10×).  Their stick stiffness, the model's default where the file gives none, is written
-  out (scaled with ``friction_scale``) and gets one ``k_stick_scale`` per group, as in the
-  documented baseline (its fit starts from STICK_SCAN and is line-scanned).
+  out and follows the force (scaled with ``friction_scale``; with ``F_slider`` through a
+  ``^`` path, as the default, proportional to the force, would), and gets one
+  ``k_stick_scale`` per group, as in the documented baseline (its fit starts from
+  STICK_SCAN and is line-scanned), so the factor is relative to the default at the fitted
+  force, not at the start.
 * ``velocity_dependent_friction``: friction μ(v) = μ_fast − (μ_fast − μ_slow)·e^(−|v|/v_ref)
   (drakeiso.bearings.friction / fps); refines ``coulomb_friction``.  On layout sliders one
   slow-to-fast ratio ρ and one v_ref for all of them (a property of the sliding
@@ -759,9 +762,9 @@ def _restore_sliders(spec, ctx) -> list:
         # ``k_stick_scale``); a friction scale multiplies it with the force, as the default
         # (proportional to the force) would follow it (_friction_fields)
         _write_default_stick(spec, ctx)
-        if frictionless:
-            new.append(P("F_slider" + _label(parts, label), _tied(spec, js, "friction.friction_force_N"),
-                         0.1 * F, 10 * F, F, log=True))
+        if frictionless:  # the force, with the stick stiffness following it as the default would
+            new.append(P("F_slider" + _label(parts, label), "^" + _tied(spec, js, "friction.friction_force_N") + ";"
+                         + _tied(spec, js, "friction.stick_stiffness_N_per_m"), 0.1 * F, 10 * F, F, log=True))
         else:
             paths = [f"isolation.bearings[{j}].friction.{a}" for j in js
                      for a in _friction_fields(spec.isolation.bearings[j].friction)]

@@ -25,6 +25,11 @@ One parameter may set several fields (:func:`apply_paths`, :func:`model_fields`)
   so the ratios between the fields are kept (``*isolation.bearings[*].hysteresis.k0_N_per_m``:
   one stiffness scale for bearings of different stiffness); its bounds must be > 0;
 - a leading ``+``: the value is an offset added to each field's documented value;
+- a leading ``^``: the value (in the first field's units) sets the first field, and every
+  other field is scaled by the same ratio value / (first field's documented value), so it
+  keeps its documented proportion to the first one (``^…friction_force_N;…stick_stiffness_N_per_m``:
+  a slider's force with a stick stiffness that follows it); the first field must not be
+  documented as 0 and the bounds must have its sign;
 - a leading ``~``: each part is ``path@w`` with a weight w (1/unit of the value), and each
   field is multiplied by (1 + value·w), so one value tilts a set of fields by different
   amounts (drakeiso.diagnose.ladder uses it to move a bearing group's centre of stiffness
@@ -34,7 +39,7 @@ Every path is checked when the spec is loaded (unknown field or group, a field a
 a named bearing, a non-number, a factor on a field documented as 0, a factor with
 lower <= 0): one-line InputErrors naming the spec file and ``parameters[i].path``.  The
 default starting value is the field's documented value (the first field's, for tied
-fields), 1 for a factor and 0 for an offset.
+and ``^`` fields), 1 for a factor and 0 for an offset or a weighted tilt.
 """
 import copy
 import dataclasses as dc
@@ -273,9 +278,10 @@ _SELECTOR = re.compile(r"\[(\*|group=([^\]]*))\]")
 
 
 def path_operator(path: str) -> tuple:
-    """(operator, parts) of a parameter path: operator ``*`` (factor), ``+`` (offset) or
-    ``""`` (value), and the ``;``-separated paths after it."""
-    op = path[:1] if path[:1] in ("*", "+", "~") else ""
+    """(operator, parts) of a parameter path: operator ``*`` (factor), ``+`` (offset), ``~``
+    (weighted tilt), ``^`` (proportional) or ``""`` (value), and the ``;``-separated paths
+    after it."""
+    op = path[:1] if path[:1] in ("*", "+", "~", "^") else ""
     return op, [s.strip() for s in path[len(op):].split(";")]
 
 
@@ -363,7 +369,9 @@ def apply_paths(spec, params, values):
     value in the untouched original (e.g. an eccentricity added to every bearing's
     position); ``*`` multiplies each field's value in the spec as updated so far, so two
     factors on one field compound (a stiffness scale times a k2/k1 ratio); ``~``
-    multiplies each field ``path@w`` by (1 + value·w), also as updated so far.  Per-test
+    multiplies each field ``path@w`` by (1 + value·w), also as updated so far; ``^``
+    multiplies each field, as updated so far, by value / (the first field's value in the
+    original).  Per-test
     (test.initial_displacement), orientation (``orientation.``) and release-ramp
     (RELEASE_RAMP_PATH) parameters are left out."""
     base, spec = spec, copy.deepcopy(spec)
@@ -374,6 +382,11 @@ def apply_paths(spec, params, values):
         if op == "~":
             for f, w in weighted_fields(p.path):
                 set_path(spec, f, float(get_path(spec, f)) * (1.0 + float(v) * w))
+            continue
+        if op == "^":
+            ratio = float(v) / float(get_path(base, fields[0]))
+            for f in fields:
+                set_path(spec, f, float(get_path(spec, f)) * ratio)
             continue
         for f in fields:
             if op == "*":
@@ -444,7 +457,12 @@ def load_spec(path, model_spec, test_names: typing.List[str], nominal_u0: typing
             zero = [f for f in fields if float(get_path(model_spec, f)) == 0.0]
             if zero:
                 raise InputError(path, f"{fld}.path", f"a factor cannot move {zero[0]!r}: the model documents it as 0")
-        current = {"*": 1.0, "+": 0.0}.get(op, None)
+        if op == "^":
+            first = float(get_path(model_spec, fields[0]))
+            if not p.lower * first > 0 or not p.upper * first > 0:
+                raise InputError(path, f"{fld}.lower", f"a proportional path (leading '^') needs bounds of the sign "
+                                 f"of {fields[0]!r} (documented {first}), got [{p.lower}, {p.upper}]")
+        current = {"*": 1.0, "+": 0.0, "~": 0.0}.get(op, None)
         if current is None:
             current = float(get_path(model_spec, fields[0]))
         init = p.initial if math.isfinite(p.initial) else float(current)
