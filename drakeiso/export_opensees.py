@@ -203,7 +203,27 @@ def export_data(model) -> dict:
 
 
 def _superstructure_springs(model, bodies, file):
-    """Auxiliary nodes and zeroLength springs of λk·K (+ a·K); see the module docstring."""
+    """Auxiliary nodes and zeroLength springs of λk·K (+ a·K) for the script's DATA
+    (:func:`condensed_springs`, keys as lists); x–y coupling is an InputError of ``file``."""
+    try:
+        aux, springs = condensed_springs(model, math.sqrt(bodies[0][3][2] / bodies[0][2]))
+    except ValueError as e:
+        raise InputError(file, "superstructure.stiffness_file", f"{e}; export with --rigid") from None
+    return aux, [{**s, "i": list(s["i"]), "j": None if s["j"] is None else list(s["j"])} for s in springs]
+
+
+def condensed_springs(model, L_m: float) -> tuple:
+    """The exact zeroLength form of the condensed superstructure λk·K (+ C = a·K, a =
+    ``model.damping_coefficient()``; module docstring): ``(aux, springs)``.
+
+    ``aux``: [{"body": b, "offset": [dx, dy]}], auxiliary nodes rigidly linked to floor b at
+    that plan offset (m) from its node: (0, L) carries x_b − L·θ_b, (L, 0) carries
+    y_b + L·θ_b (with an rz DOF).  ``springs``: [{"i", "j", "dir", "E", "eta"}] between node
+    keys ("b", b) (floor b's node) or ("a", k) (``aux[k]``), ``j`` None for the ground, in
+    OpenSees direction 1 (x) or 2 (y), E = λk·k (N/m, negative allowed) and eta = a·k (N·s/m):
+    the energy ½qᵀKq of each block (x and y) decomposed by :func:`spring_decomposition`.
+    ``L_m``: the lever of the auxiliary nodes, m (√(I_z/m) of the base body).  ValueError if K
+    has direct x–y entries (no exact form)."""
     K = np.asarray(model.K, float)
     dofs = list(model.dofs)
     nd = len(dofs)
@@ -213,11 +233,10 @@ def _superstructure_springs(model, bodies, file):
         ix = [k for k in range(len(K)) if kind[k] == "x"]
         iy = [k for k in range(len(K)) if kind[k] == "y"]
         if np.any(np.abs(K[np.ix_(ix, iy)]) > 1e-12 * np.max(np.abs(K))):
-            raise InputError(file, "superstructure.stiffness_file", "a condensed K with direct x–y "
-                             "coupling has no exact zeroLength spring form; export with --rigid")
-    L = math.sqrt(bodies[0][3][2] / bodies[0][2])
+            raise ValueError("a condensed K with direct x–y coupling has no exact zeroLength spring form")
+    L = float(L_m)
     PLAN = {"x": 1, "y": 2}
-    aux = []  # {"key", "body", "offset"}
+    aux = []  # {"body", "offset"}
     coords = {1: [], 2: []}  # per block: node keys ("b", i) or ("a", j)
 
     def coord(blk, key):
@@ -227,18 +246,18 @@ def _superstructure_springs(model, bodies, file):
 
     aux_of = {}
     if "rz" in dofs:
-        for bi in range(len(bodies)):
+        for bi in range(len(K) // nd):
             for blk, off, name in ((1, (0.0, L), "x"), (2, (L, 0.0), "y")):
                 if name in dofs:
                     aux_of[(bi, blk)] = len(aux)
                     aux.append({"body": bi, "offset": list(off)})
-    G = {1: {}, 2: {}}
+    G = {1: {}, 2: {}}  # q index -> {coordinate: coefficient} per block
     for k in range(len(K)):
         bi = body[k]
         if kind[k] in PLAN:
             blk = PLAN[kind[k]]
             G[blk][k] = {coord(blk, ("b", bi)): 1.0}
-        else:
+        else:  # θ_b = (x_b − w_b)/L in the x block, (v_b − y_b)/L in the y block
             for blk, sgn in ((1, 1.0), (2, -1.0)):
                 if (bi, blk) in aux_of:
                     G[blk][k] = {coord(blk, ("b", bi)): sgn / L, coord(blk, ("a", aux_of[(bi, blk)])): -sgn / L}
@@ -250,6 +269,7 @@ def _superstructure_springs(model, bodies, file):
             continue
         A = np.zeros((len(coords[blk]),) * 2)
         for i, j in zip(*np.nonzero(K)):
+            # a term lives in the block of its translation (θθ terms: rot_blk)
             bi = PLAN.get(kind[i]) if kind[i] != "rz" else (PLAN.get(kind[j]) if kind[j] != "rz" else rot_blk)
             if bi != blk:
                 continue
@@ -257,7 +277,7 @@ def _superstructure_springs(model, bodies, file):
                 for cj, gj in G[blk][j].items():
                     A[ci, cj] += K[i, j] * gi * gj
         for i, j, k in spring_decomposition(0.5 * (A + A.T)):
-            springs.append({"i": list(coords[blk][i]), "j": None if j is None else list(coords[blk][j]),
+            springs.append({"i": coords[blk][i], "j": None if j is None else coords[blk][j],
                             "dir": blk, "E": lk * k, "eta": a * k})
     return aux, springs
 

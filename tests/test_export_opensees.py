@@ -47,6 +47,28 @@ def test_rigid_release_agrees_with_drakeiso(tmp_path):
     assert ub.min() < -0.05 and uo.min() < -0.05
 
 
+@pytest.mark.integration
+def test_flexible_release_agrees_with_drakeiso(tmp_path):
+    """Solarino THM + CCFM with its condensed flexible superstructure (λk·K, a·K as
+    zeroLength springs on rigid-linked auxiliary nodes), released from 0.113 m along x for
+    5 s: the exported model's base displacement equals drakeiso's (Newmark average
+    acceleration at 1 ms in both) within 1e-8·u0 at every output sample (measured
+    4.4e-12·u0), while the rigid model differs from the flexible one by 5.2e-3·u0, so the
+    springs carry the superstructure."""
+    script = tmp_path / "solarino_flexible.py"
+    assert main(["export-opensees", str(SOLARINO), "--out", str(script), "--release", "0.113",
+                 "--duration", "5"]) == 0
+    assert "zeroLength" in script.read_text()
+    d = _run_script(script, tmp_path / "base.csv")
+    model = load_model(SOLARINO)
+    assert not model.rigid
+    ub = simulate(model, Excitation.release(0.113), 5.0, 0.005).plant_state[:, 0]
+    t = np.arange(len(ub)) * 0.005
+    assert np.max(np.abs(ub - np.interp(t, d[:, 0], d[:, 1]))) <= 1e-8 * 0.113
+    rigid = simulate(dc.replace(model, rigid=True), Excitation.release(0.113), 5.0, 0.005).plant_state[:, 0]
+    assert np.max(np.abs(rigid - ub)) > 2e-3 * 0.113
+
+
 def test_export_refuses_what_it_cannot_represent(tmp_path, capsys):
     fps2 = REPO / "models" / "almazan_example2" / "almazan_example2_sdm.yaml"
     rc = main(["export-opensees", str(fps2), "--out", str(tmp_path / "m.py")])

@@ -50,7 +50,7 @@ import time
 
 import numpy as np
 
-from drakeiso.export_opensees import spring_decomposition
+from drakeiso.export_opensees import condensed_springs, spring_decomposition
 
 # ----------------------------------------------------------------------------------------
 # Common geometry
@@ -534,71 +534,34 @@ def _ops_condensed_stiffness(ops, tags, model, bodies, followers) -> float:
     floor node, at (0, L) (x DOF = x_b − L·θ_b) and, with a y DOF, at (L, 0) (y DOF = y_b +
     L·θ_b), L = √(I_z/m) of the base body.  In these coordinates the energy ½qᵀKq splits
     into an x block and a y block when K has no x–y entries (shear-type buildings,
-    Solarino's [x, rz]); each block A is decomposed by :func:`drakeiso.export_opensees.spring_decomposition` into
-    zeroLength Elastic springs (E = λk·k, eta = a·k, negative k allowed) between those DOFs
-    and to the ground.  K with direct x–y coupling raises NotImplementedError.
+    Solarino's [x, rz]); each block is decomposed into zeroLength Elastic springs (E = λk·k,
+    eta = a·k, negative k allowed) between those DOFs and to the ground, the same springs
+    as the exported script's (:func:`drakeiso.export_opensees.condensed_springs`).  K with direct x–y coupling raises NotImplementedError.
     (openseespy 3.7's Lagrange handler rejects equalDOF and equalDOF_Mixed on part of a
     node's DOFs — "LagrangeMP_FE - ConstrainedDOFs size != Lagrange size" — hence rigid
     links only.)  Appends the auxiliary nodes to ``followers``; returns λk·max|K|, N/m (0
     for a rigid model)."""
     if model.rigid or not np.any(model.K):
         return 0.0
-    dofs = list(model.dofs)
-    K = model.K
-    lk, a_damp = model.lambda_k, model.damping_coefficient()
-    L = float(np.sqrt(bodies[0][1] / bodies[0][0]))
-    nd = len(dofs)
-    kind = [dofs[k % nd] for k in range(len(K))]
-    body = [k // nd for k in range(len(K))]
-    if "x" in dofs and "y" in dofs:
-        ix = [k for k in range(len(K)) if kind[k] == "x"]
-        iy = [k for k in range(len(K)) if kind[k] == "y"]
-        if np.any(np.abs(K[np.ix_(ix, iy)]) > 1e-12 * np.max(np.abs(K))):
-            raise NotImplementedError("opensees_release: condensed K with direct x–y coupling")
-    coords = {1: [], 2: []}  # per block (OpenSees DOF 1 or 2): coordinate nodes
-
-    def coord(blk, node):
-        if node not in coords[blk]:
-            coords[blk].append(node)
-        return coords[blk].index(node)
-
-    aux = {}
-    for b in range(len(bodies)):
+    try:
+        aux, springs = condensed_springs(model, float(np.sqrt(bodies[0][1] / bodies[0][0])))
+    except ValueError:
+        raise NotImplementedError("opensees_release: condensed K with direct x–y coupling") from None
+    nodes = []
+    for a in aux:
+        b, (ox, oy) = a["body"], a["offset"]
         c = bodies[b][2]
-        for blk, (ox, oy, name) in ((1, (0.0, L, "x")), (2, (L, 0.0, "y"))):
-            if name in dofs and "rz" in dofs:
-                n_aux = tags.node(c[0] + ox, c[1] + oy)
-                ops.rigidLink("beam", 1 + b, n_aux)
-                aux[(b, blk)] = n_aux
-                followers.append((n_aux, b, np.array([ox, oy])))
-    G = {1: {}, 2: {}}  # q index -> {coordinate: coefficient} per block
-    for k in range(len(K)):
-        b = body[k]
-        if kind[k] in ("x", "y"):
-            blk = _OPS_PLAN[kind[k]]
-            G[blk][k] = {coord(blk, 1 + b): 1.0}
-        else:  # θ_b = (x_b − w_b)/L in the x block, (v_b − y_b)/L in the y block
-            for blk, sgn in ((1, 1.0), (2, -1.0)):
-                if (b, blk) in aux:
-                    G[blk][k] = {coord(blk, 1 + b): sgn / L, coord(blk, aux[(b, blk)]): -sgn / L}
-    rot_blk = 1 if "x" in dofs else 2
-    for blk in (1, 2):
-        if not coords[blk]:
-            continue
-        A = np.zeros((len(coords[blk]),) * 2)
-        for i, j in zip(*np.nonzero(K)):
-            # a term lives in the block of its translation (θθ terms: rot_blk)
-            blk_ij = _OPS_PLAN.get(kind[i]) if kind[i] != "rz" else (_OPS_PLAN.get(kind[j]) if kind[j] != "rz" else rot_blk)
-            if blk_ij != blk:
-                continue
-            for ci, gi in G[blk][i].items():
-                for cj, gj in G[blk][j].items():
-                    A[ci, cj] += K[i, j] * gi * gj
-        for i, j, k in spring_decomposition(0.5 * (A + A.T)):
-            mt = tags.mat("Elastic", lk * k, a_damp * k)
-            tags.ele("zeroLength", _OPS_GROUND if j is None else coords[blk][j], coords[blk][i], "-mat", mt,
-                     "-dir", blk)
-    return lk * float(np.max(np.abs(K)))
+        nodes.append(tags.node(c[0] + ox, c[1] + oy))
+        ops.rigidLink("beam", 1 + b, nodes[-1])
+        followers.append((nodes[-1], b, np.array([ox, oy])))
+
+    def node(key):
+        return _OPS_GROUND if key is None else 1 + key[1] if key[0] == "b" else nodes[key[1]]
+
+    for s in springs:
+        mt = tags.mat("Elastic", s["E"], s["eta"])
+        tags.ele("zeroLength", node(s["j"]), node(s["i"]), "-mat", mt, "-dir", s["dir"])
+    return model.lambda_k * float(np.max(np.abs(model.K)))
 
 
 def _ops_analysis(ops, kind, tol, load_increment, constraints="Lagrange"):
