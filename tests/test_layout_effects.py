@@ -159,7 +159,7 @@ def test_frictionless_sliders_get_a_force_and_rubber_groups_keep_their_ratios(tm
     """A slider group documented frictionless gets one force per slider (equal over the
     group), with a stick stiffness that follows it as the model's default does (the law
     resolved from the same force with no stick stiffness given; a ``k_stick_scale``
-    multiplies that); the baseline scales each rubber group's documented k0 and k1; trilinear_hysteresis
+    multiplies that) and a shift of its centre of friction; the baseline scales each rubber group's documented k0 and k1; trilinear_hysteresis
     gives each rubber group one u_B and one k2/k1, each bearing keeping its own k1
     (k2 = ratio·k1, also under a k1 scale)."""
     lines = _rubber(group="soft")[:2] + _rubber(k0=2 * K0_N_PER_M, group="stiff")[2:] + [
@@ -187,6 +187,16 @@ def test_frictionless_sliders_get_a_force_and_rubber_groups_keep_their_ratios(tm
     v[ks] = 7.0
     by = {b.name: b for b in model_from_spec(apply_paths(rung.spec, rung.params, v), path).bearings}
     assert by["S1"].friction.k_stick_N_per_m == pytest.approx(7.0 * default, rel=1e-12)
+    # the centre of friction across the releases (S0 at y = 1 m, S1 at −1 m) moves by e with
+    # the total force kept, each slider's stick stiffness following its force
+    i = names.index("F_centre_y")
+    e = 0.5 * rung.params[i].upper
+    v[i] = e
+    by = {b.name: b for b in model_from_spec(apply_paths(rung.spec, rung.params, v), path).bearings}
+    F = np.array([by["S0"].friction.F0_N, by["S1"].friction.F0_N])
+    assert F.sum() == pytest.approx(2 * 1234.0, rel=1e-12) and F[0] > F[1]
+    assert (F[0] - F[1]) / F.sum() == pytest.approx(e, rel=1e-12)
+    assert [by[n].friction.k_stick_N_per_m for n in ("S0", "S1")] == pytest.approx(7.0 * default * F / 1234.0)
     for name, k0, k1, uB, r in (("R0", 1e6, 0.65e6, 0.6, 0.7), ("R1", 1e6, 0.65e6, 0.6, 0.7),
                                 ("R2", 1.6e6, 1e6, 0.9, 0.4), ("R3", 1.6e6, 1e6, 0.9, 0.4)):
         h = by[name].hysteresis

@@ -59,7 +59,9 @@ are ours (documented here because the papers do not fix them):
   ``^`` path, as the default, proportional to the force, would), and gets one
   ``k_stick_scale`` per group, as in the documented baseline (its fit starts from
   STICK_SCAN and is line-scanned), so the factor is relative to the default at the fitted
-  force, not at the start.
+  force, not at the start.  Each group of two or more sliders spread across the releases
+  also gets one shift ``F_centre_<a>`` (m) of its centre of friction, which keeps its total
+  force (_friction_centre).
 * ``velocity_dependent_friction``: friction μ(v) = μ_fast − (μ_fast − μ_slow)·e^(−|v|/v_ref)
   (drakeiso.bearings.friction / fps); refines ``coulomb_friction``.  On layout sliders one
   slow-to-fast ratio ρ and one v_ref for all of them (a property of the sliding
@@ -348,17 +350,57 @@ def _centre_shifts(spec, ctx) -> list:
             k = np.array([getattr(bs[j].hysteresis, f"{q}_N_per_m") for j in js], float)
             if not np.all(k > 0):
                 continue
-            centre = float(np.sum(k * pos) / np.sum(k))
-            arm = pos - centre
-            w = arm * np.sum(k) / np.sum(k * arm ** 2)
-            bound = min(CENTRE_SHIFT_SIGMAS * NOMINAL_TOLERANCE / math.sqrt(3.0)
-                        * math.sqrt(float(np.sum((k * arm) ** 2))) / float(np.sum(k)), 0.9 / float(np.max(np.abs(w))))
+            w, bound = _centre_weights(k, pos, NOMINAL_TOLERANCE)
             fields = [f"isolation.bearings[{j}].hysteresis.{q}_N_per_m@{float(wi)!r}" for j, wi in zip(js, w)]
             if q == "k1":
                 fields += [f"isolation.bearings[{j}].hysteresis.k2_N_per_m@{float(wi)!r}" for j, wi in zip(js, w)
                            if not _thm_bearing(bs[j])]
             out.append(P(f"{q}_centre_{'xy'[a]}" + _label(parts, label), "~" + ";".join(fields), -bound, bound, 0.0))
     return out
+
+
+def _centre_weights(k, pos, tolerance: float) -> tuple:
+    """Weights w_i (1/m) and bound (m) of a shift e of the centre of the values ``k`` at the
+    plan coordinates ``pos`` (m), keeping Σk: k_i·(1 + e·w_i), w_i = (a_i − ā)·Σk/Σk_j(a_j −
+    ā)², ā = Σk_i a_i/Σk; |e| ≤ CENTRE_SHIFT_SIGMAS·(tolerance/√3)·√(Σk_i²(a_i − ā)²)/Σk
+    (independent uniform errors within ±tolerance) and 1 + e·w_i ≥ 0.1
+    (:func:`_centre_shifts`)."""
+    k, pos = np.asarray(k, float), np.asarray(pos, float)
+    arm = pos - float(np.sum(k * pos) / np.sum(k))
+    w = arm * np.sum(k) / np.sum(k * arm ** 2)
+    bound = min(CENTRE_SHIFT_SIGMAS * tolerance / math.sqrt(3.0) * math.sqrt(float(np.sum((k * arm) ** 2)))
+                / float(np.sum(k)), 0.9 / float(np.max(np.abs(w))))
+    return w, bound
+
+
+FRICTION_TOLERANCE = 0.25
+"""Slider-to-slider scatter of the friction force within a group that the Coulomb
+candidate allows for (-): each slider's force within ±FRICTION_TOLERANCE of the group's
+level, independently (uniform).  PTFE-type sliding materials of one batch differ in their
+friction coefficient by tens of per cent (contact pressure, temperature, lubrication); a
+group documented frictionless documents no level at all.  It bounds the friction-centre
+shift ``F_centre_<a>`` (:func:`_friction_centre`)."""
+
+
+def _friction_centre(spec, ctx, js, label) -> list:
+    """One shift ``F_centre_<a>`` (m) of the centre of friction of the restored sliders ``js``
+    of one group along the plan axis a across the releases: each slider's law (force, slope
+    and stick stiffness: _friction_fields) times 1 + e·w_i (:func:`_centre_weights`, bound
+    from FRICTION_TOLERANCE), keeping the group's total force.  Why: sliders that differ in
+    friction put a moment Σ(a_i − ā)·F_i about the centre into a release along the other
+    axis, which one level per group cannot give.  None for fewer than two sliders spread
+    along a, or a slider without a constant force term (friction_force_N, N)."""
+    d = ctx.release_direction
+    a = int(np.argmax(np.abs([-d[1], d[0]])))
+    bs = spec.isolation.bearings
+    pos = np.array([bs[j].position_m[a] for j in js], float)
+    F = np.array([bs[j].friction.friction_force_N for j in js], float)
+    if len(js) < 2 or not np.all(F > 0) or np.ptp(pos) <= 1e-9 * max(1.0, float(np.max(np.abs(pos)))):
+        return []
+    w, bound = _centre_weights(F, pos, FRICTION_TOLERANCE)
+    fields = [f"isolation.bearings[{j}].friction.{n}@{float(wi)!r}" for j, wi in zip(js, w)
+              for n in _friction_fields(bs[j].friction)]
+    return [P(f"F_centre_{'xy'[a]}" + label, "~" + ";".join(fields), -bound, bound, 0.0)]
 
 
 def _thm_bearing(b) -> bool:
@@ -769,6 +811,7 @@ def _restore_sliders(spec, ctx) -> list:
             paths = [f"isolation.bearings[{j}].friction.{a}" for j in js
                      for a in _friction_fields(spec.isolation.bearings[j].friction)]
             new.append(P("friction_scale" + _label(parts, label), "*" + ";".join(paths), 0.1, 10.0, 1.0, log=True))
+        new += _friction_centre(spec, ctx, js, _label(parts, label))
     return new
 
 
@@ -1169,7 +1212,7 @@ def _strip_flexibility(spec):
 
 REMOVALS = {
     "coulomb_friction": Removal("coulomb_friction", "the documented friction", "friction → none",
-                                "u_d0|mu|mu_slow|slow_to_fast|v_ref|friction_scale*|F_slider*|k_stick_scale*",
+                                "u_d0|mu|mu_slow|slow_to_fast|v_ref|friction_scale*|F_slider*|F_centre_*|k_stick_scale*",
                                 has_friction, _strip_friction),
     "velocity_dependent_friction": Removal("velocity_dependent_friction",
                                            "the documented velocity dependence of friction", "μ(v) → Coulomb",
