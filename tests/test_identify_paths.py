@@ -125,6 +125,10 @@ def test_weighted_factor_path_multiplies_each_field_by_its_own_factor(tmp_path):
     assert model_fields(spec, path)[0] == "~"
     with pytest.raises(ValueError, match="needs '@weight'"):
         model_fields(spec, "~isolation.bearings[0].hysteresis.k0_N_per_m")
+    from drakeiso.identify.params import load_spec
+
+    params, _ = load_spec(_spec_file(tmp_path, [f"{{name: t, path: '{path}', lower: -2, upper: 2}}"]), spec, [], {})
+    assert params[0].initial == 0.0  # the default start of a tilt is no tilt
 
 
 def test_proportional_path_sets_the_first_field_and_carries_the_others(tmp_path):
