@@ -1212,7 +1212,8 @@ def _strip_flexibility(spec):
 
 REMOVALS = {
     "coulomb_friction": Removal("coulomb_friction", "the documented friction", "friction → none",
-                                "u_d0|mu|mu_slow|slow_to_fast|v_ref|friction_scale*|F_slider*|F_centre_*|k_stick_scale*",
+                                "u_d0|mu|mu_slow|slow_to_fast|v_ref|friction_scale*|F_slider*|F_centre_*"
+                                "|k_stick_scale*",
                                 has_friction, _strip_friction),
     "velocity_dependent_friction": Removal("velocity_dependent_friction",
                                            "the documented velocity dependence of friction", "μ(v) → Coulomb",

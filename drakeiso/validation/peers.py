@@ -536,7 +536,8 @@ def _ops_condensed_stiffness(ops, tags, model, bodies, followers) -> float:
     into an x block and a y block when K has no x–y entries (shear-type buildings,
     Solarino's [x, rz]); each block is decomposed into zeroLength Elastic springs (E = λk·k,
     eta = a·k, negative k allowed) between those DOFs and to the ground, the same springs
-    as the exported script's (:func:`drakeiso.export_opensees.condensed_springs`).  K with direct x–y coupling raises NotImplementedError.
+    as the exported script's (:func:`drakeiso.export_opensees.condensed_springs`).  K with
+    direct x–y coupling raises NotImplementedError.
     (openseespy 3.7's Lagrange handler rejects equalDOF and equalDOF_Mixed on part of a
     node's DOFs — "LagrangeMP_FE - ConstrainedDOFs size != Lagrange size" — hence rigid
     links only.)  Appends the auxiliary nodes to ``followers``; returns λk·max|K|, N/m (0
