@@ -28,9 +28,12 @@ Cases: every effect of ``--effects`` alone and every primary+secondary pair of `
 (``default``: drakeiso.validation.layouts.PAIRS); draw d of a case is on frame3, solarino,
 office5 in turn (large_deformation: the FPS block), seed 2000 + 97·d + 8·i(primary) +
 (i(secondary) + 1) with i the index in EFFECTS.  Scores per case (OUT/layout/<source>/<case>/<seed>.json,
-atomic, resumed): ``principal_correct`` (the finding applied in the first round is the
-primary hidden effect; for ``none``: nothing accepted), ``secondary_found`` (the secondary
-effect among the accepted findings), ``false_findings`` (accepted findings of effects not
+atomic, resumed): ``effect_sizes`` (each hidden effect's size in the data, noise powers:
+drakeiso.validation.layouts.effect_sizes), ``primary`` (the hidden effect, or of a pair the
+larger: the two are hidden at their single-effect magnitudes, so the listed order does not
+say which dominates), ``principal_correct`` (the finding applied in the first round is the
+primary; for ``none``: nothing accepted), ``secondary_found`` (the other hidden effect
+among the accepted findings), ``false_findings`` (accepted findings of effects not
 hidden, removals ``unsupported:<effect>`` included), ``excess_over_noise_gt3`` (final
 residual power > 3× the noise power) and whether the outcome then says ``unexplained`` (the
 rate of ``unexplained_reported`` among those must be 100 %).  A source that cannot generate
@@ -38,7 +41,8 @@ the case (OpenSees: FPS, μ(v)) is recorded as ``not generated``, not failed.  A
 refuses (exit 2, one line) a finished case run under other ``--tests``, ``--duration``,
 ``--rate``, ``--nominal`` or ``--rounds``; a worker process that dies ends the sweep with a
 one-line error (exit 1), and the same command resumes it.  ``--summarize`` runs nothing and
-summarizes the cases already finished.
+summarizes the cases already finished.  A finished case without ``effect_sizes`` gets them
+(and its scores again, from its stored findings) before the summary.
 """
 import argparse
 import json
@@ -162,18 +166,30 @@ def _label(f) -> str:
     return f.effect
 
 
-def score(effects, findings, final_excess, outcome) -> dict:
+def primary_of(effects, sizes: dict) -> list:
+    """The hidden effects, primary first: of a pair, the one with the larger size in the data
+    (``sizes``, noise powers: drakeiso.validation.layouts.effect_sizes), since the two are
+    hidden at their own single-effect magnitudes and either can dominate a draw; the listed
+    order when a size is missing."""
+    hidden = [e for e in effects if e != "none"]
+    if len(hidden) > 1 and all(e in sizes for e in hidden):
+        hidden.sort(key=lambda e: -sizes[e])
+    return hidden
+
+
+def score(effects, findings, final_excess, outcome, sizes=None) -> dict:
     """The scores of one layout case (module docstring) from its findings (objects with
-    effect, kind, accepted, gain, round)."""
+    effect, kind, accepted, gain, round) and the hidden effects' sizes (:func:`primary_of`)."""
     acc = [f for f in findings if f.accepted]
     applied = []
     for rd in sorted({f.round for f in acc}):
         best = max((f for f in acc if f.round == rd), key=lambda f: f.gain)
         applied.append(_label(best))
     labels = [_label(f) for f in acc]
-    hidden = [e for e in effects if e != "none"]
+    hidden = primary_of(effects, sizes or {})
     principal = applied[0] if applied else "none"
-    return {"principal": principal, "applied": applied, "accepted": labels,
+    return {"principal": principal, "primary": hidden[0] if hidden else "none", "applied": applied,
+            "accepted": labels,
             "principal_correct": (not acc) if not hidden else principal == hidden[0],
             "secondary_found": (hidden[1] in labels) if len(hidden) > 1 else None,
             "false_findings": sorted(set(lab for lab in labels if lab not in hidden)),
@@ -186,7 +202,7 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
     if _LOADED is None:
         _LOADED = code_version()
     from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
-    from drakeiso.validation.layouts import building_for, draw_layout_case, write_layout_case
+    from drakeiso.validation.layouts import building_for, draw_layout_case, effect_sizes, write_layout_case
     effects = tuple(effects)
     seed = layout_seed(effects, draw)
     building = building_for(effects, draw)
@@ -204,8 +220,9 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
                 return {**head, "not_generated": str(e), "wall_time_s": time.time() - t0, "code": _LOADED}
             diag = Diagnoser(DiagnoseOptions(max_rounds=rounds), log=None).fit(model, data)
         excess = float(diag.final["excess_over_noise"])
-        return {**head, **score(effects, diag.findings, excess, diag.outcome),
-                "outcome": diag.outcome, "truth": case.truth_params,
+        sizes = effect_sizes(case)
+        return {**head, **score(effects, diag.findings, excess, diag.outcome, sizes),
+                "outcome": diag.outcome, "truth": case.truth_params, "effect_sizes": sizes,
                 "findings": [{"effect": _label(f), "round": f.round, "gain": f.gain, "z": f.z,
                               "accepted": f.accepted, "params": f.params} for f in diag.findings],
                 "baseline_params": diag.baseline["params"], "final_params": diag.final["params"],
@@ -215,6 +232,25 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
     except Exception as e:  # noqa: BLE001 - a case that cannot run is recorded, not fatal
         return {**head, "error": f"{type(e).__name__}: {e}", "trace": traceback.format_exc(limit=3),
                 "wall_time_s": time.time() - t0}
+
+
+def fill_sizes(path: Path) -> bool:
+    """Give a finished case that lacks them its hidden effects' sizes (``effect_sizes``, from
+    the case redrawn from its seed and settings) and its scores again from its stored
+    findings; rewritten atomically.  True if the file changed."""
+    from types import SimpleNamespace
+    from drakeiso.validation.layouts import draw_layout_case, effect_sizes
+    r = json.loads(path.read_text())
+    if "effect_sizes" in r or "findings" not in r:
+        return False
+    case = draw_layout_case(r["building"], tuple(r["effects"]), r["seed"], n_tests=r["tests"],
+                            duration_s=r["duration_s"], rate_hz=r["rate_hz"], nominal=tuple(r["nominal"]))
+    sizes = effect_sizes(case)
+    found = [SimpleNamespace(kind="extension", **{k: f[k] for k in ("effect", "accepted", "gain", "round")})
+             for f in r["findings"]]
+    r.update(score(r["effects"], found, r["final_excess_over_noise"], r["outcome"], sizes), effect_sizes=sizes)
+    atomic_write_json(path, r)
+    return True
 
 
 def _rate(n, d):
@@ -328,6 +364,8 @@ def layout_main(a) -> int:
                 if (bad := resumed_mismatch(path, settings)) is not None:
                     print(f"error: {bad}", file=sys.stderr)
                     return 2
+                if fill_sizes(path):
+                    print(f"{path}: effect sizes added, scored again", flush=True)
     print(f"{len(todo)} layout cases to run ({a.workers} workers)", flush=True)
     with ProcessPoolExecutor(a.workers) as pool:
         futs = {pool.submit(run_layout_one, c, src, d, a.tests, duration, a.rate, nominal, a.rounds): path

@@ -186,6 +186,61 @@ def test_pair_hides_both_effects():
     assert {b.friction.model for b in pair.documented.isolation.bearings if b.friction} == {"none"}
 
 
+@pytest.mark.parametrize("building", ("frame3", "fps_block"))
+def test_a_case_drawn_without_an_effect_has_the_documented_truth(building):
+    """Exact nominal values (nominal 0): without its one effect, a case's truth is its
+    documentation (name aside) and no channel is turned; with a pair, the truth differs from
+    the pair's in the other effect alone, and keeps the releases."""
+    for effect in APPLICABLE[building]:
+        if effect == "none":
+            continue
+        case = draw_layout_case(building, (effect,), seed=11, nominal=(0.0, 0.0))
+        rest = draw_layout_case(building, (effect,), seed=11, nominal=(0.0, 0.0), without=effect)
+        assert _changed(rest.truth, case.documented) <= {"name"}, effect
+        assert rest.orientation == {} and rest.u0_m == case.u0_m
+        assert _changed(rest.truth, case.truth) or case.orientation, effect  # the effect is in the case
+    pair = ("torsion", "coulomb_friction")
+    full = draw_layout_case("frame3", pair, seed=5)
+    no_torsion = draw_layout_case("frame3", pair, seed=5, without="torsion")
+    no_coulomb = draw_layout_case("frame3", pair, seed=5, without="coulomb_friction")
+    assert {p.split("]")[0] for p in _changed(no_torsion.truth, full.truth)} == \
+        {f"floors[{i}" for i in range(len(full.truth.floors))}
+    assert all("friction" in p for p in _changed(no_coulomb.truth, full.truth))
+    assert {b.friction.model for b in no_coulomb.truth.isolation.bearings if b.friction} == {"none"}
+
+
+def test_effect_size_of_a_flipped_channel_is_four_times_its_power():
+    """sensor_orientation with a channel flipped (φ = 180°): the data differ from the
+    unflipped ones on that channel alone, by 2·y, so the size is 4 Σ y² / Σ σ²; and σ is the
+    noise write_layout_case adds (std of the data minus the noise-free channels)."""
+    seed = next(s for s in range(40) if 180.0 in draw_layout_case(
+        "frame3", ("sensor_orientation",), seed=s, n_tests=1, duration_s=2.0, rate_hz=100.0).truth_params.values())
+    case = draw_layout_case("frame3", ("sensor_orientation",), seed=seed, n_tests=1, duration_s=2.0, rate_hz=100.0)
+    (c,) = case.orientation
+    names = [s.name for s in case.documented.sensors]
+    quiet = np.array([n in layouts.quiet_channels(case.documented) for n in names])
+    (_, y), = synth.measured_channels(case)
+    rest = draw_layout_case("frame3", ("sensor_orientation",), seed=seed, n_tests=1, duration_s=2.0, rate_hz=100.0,
+                            without="sensor_orientation")
+    (_, ye), = synth.measured_channels(rest)
+    i = names.index(c)
+    np.testing.assert_allclose(y[:, i], -ye[:, i], rtol=0, atol=1e-12)
+    sigma = layouts._noise_sigma(y, quiet, case.noise)
+    expected = 4 * float(np.sum(ye[:, i] ** 2)) / (float(np.sum(sigma ** 2)) * len(y))
+    assert layouts.effect_sizes(case) == {"sensor_orientation": pytest.approx(expected, rel=1e-9)}
+
+
+def test_noise_level_of_the_effect_size_is_the_written_noise(tmp_path):
+    case = draw_layout_case("frame3", ("none",), seed=3, n_tests=1, duration_s=6.0, rate_hz=200.0)
+    _, ds_path = write_layout_case(case, tmp_path, "drake")
+    (_, y), = synth.measured_channels(case)
+    names = [s.name for s in case.documented.sensors]
+    quiet = np.array([n in layouts.quiet_channels(case.documented) for n in names])
+    data = load_dataset(ds_path).tests[0]
+    noise = data.accelerations_m_s2[:, [data.channel_names.index(n) for n in names]] - y
+    np.testing.assert_allclose(np.std(noise, axis=0), layouts._noise_sigma(y, quiet, case.noise), rtol=0.1)
+
+
 @pytest.mark.parametrize("args, words", [
     (("tower9", ("none",)), "unknown building"),
     (("frame3", ("warp_drive",)), "unknown effect"),
@@ -347,6 +402,16 @@ def test_sweep_scoring():
     assert s["principal_correct"] and s["principal"] == "none" and s["secondary_found"] is None
     assert sweep.layout_seed(("none",), 0) != sweep.layout_seed(("torsion",), 0) != \
         sweep.layout_seed(("torsion", "coulomb_friction"), 0)
+    # a pair's primary is its larger effect in the data, whatever the listed order
+    sizes = {"torsion": 80.0, "coulomb_friction": 800.0}
+    found = [F("coulomb_friction", 1, 0.2), F("torsion", 2, 0.8)]
+    s = sweep.score(("torsion", "coulomb_friction"), found, 1.3, "finding", sizes)
+    assert s["primary"] == "coulomb_friction" and s["principal_correct"] and s["secondary_found"]
+    s = sweep.score(("torsion", "coulomb_friction"), found, 1.3, "finding")  # no sizes: the listed order
+    assert s["primary"] == "torsion" and not s["principal_correct"] and s["secondary_found"]
+    s = sweep.score(("torsion", "coulomb_friction"), found[:1], 1.3, "finding", {"torsion": 9.0,
+                                                                                 "coulomb_friction": 1.0})
+    assert s["primary"] == "torsion" and not s["principal_correct"] and s["secondary_found"]
 
 
 def test_sweep_summary_counts_a_pair_found_in_either_order(tmp_path):

@@ -294,7 +294,7 @@ def _check(building, effects, n_tests, duration_s, rate_hz, noise, nominal):
 
 def draw_layout_case(building: str, effects=("none",), seed: int = 0, n_tests: int = 3, duration_s: float = 20.0,
                      rate_hz: float = 200.0, noise: float = 0.02, nominal=NOMINAL,
-                     friction_nominal: bool = False) -> HiddenCase:
+                     friction_nominal: bool = False, without: str | None = None) -> HiddenCase:
     """A hidden-effect case of a building documented bearing by bearing (module docstring).
 
     ``effects``: hidden effects, primary first (``("none",)``: only the nominal errors);
@@ -303,6 +303,10 @@ def draw_layout_case(building: str, effects=("none",), seed: int = 0, n_tests: i
     values' relative errors; ``friction_nominal``: document the sliders' friction with the
     same errors.  Draws from numpy streams seeded (seed, 0) (amplitudes and effects) and
     (seed, 1) (nominal errors), so a seed gives every effect the same documentation errors.
+    ``without``: one of ``effects`` drawn with the same random numbers, but with the truth
+    written as the documentation states that effect (the hide's documented side applied to
+    the truth), so that it differs from the full case's truth in that effect alone
+    (:func:`effect_sizes`).
     Raises ValueError (one line) for an unknown building or effect, an effect the building
     cannot hide, or a bad size."""
     effects = tuple(e for e in ((effects,) if isinstance(effects, str) else tuple(effects)) if e != "none") \
@@ -325,10 +329,50 @@ def draw_layout_case(building: str, effects=("none",), seed: int = 0, n_tests: i
     doc.name = truth.name + "-documented"
     orientation = {}
     for e in effects:
-        _HIDE[e](rng, doc, truth, tp, u0, orientation)
+        if e == without:  # the same draws; the truth takes the documentation's side of the effect
+            _HIDE[e](rng, truth, copy.deepcopy(truth), dict(tp), u0, dict(orientation))
+        else:
+            _HIDE[e](rng, doc, truth, tp, u0, orientation)
     tp.update(_document(np.random.default_rng([seed, 1]), doc, truth, nominal, friction_nominal))
     return HiddenCase(building, effects, seed, doc, truth, tp, [float(u) for u in u0], (1.0, 0.0),
                       float(duration_s), float(rate_hz), float(noise), orientation, model_file=BUILDINGS[building])
+
+
+def _noise_sigma(y: np.ndarray, quiet: np.ndarray, noise: float) -> np.ndarray:
+    """Per channel, the white-noise level write_layout_case gives it, m/s²: ``noise`` × its RMS
+    with a floor of 0.1 × the median RMS, and on the transverse channels ``noise`` × the
+    median RMS of the others (a sensor's noise floor)."""
+    rms = np.sqrt(np.mean(y ** 2, axis=0))
+    sigma = noise * np.maximum(rms, 0.1 * np.median(rms))
+    if quiet.any() and not quiet.all():
+        sigma[quiet] = np.hypot(sigma[quiet], noise * np.median(rms[~quiet]))
+    return sigma
+
+
+def effect_sizes(case: HiddenCase) -> dict:
+    """Hidden effect -> its size in the data, in noise powers (-): Σ (y − y_e)² / Σ σ² over the
+    tests, channels and samples, where y are the case's noise-free channels (drakeiso's
+    truth simulation, :func:`drakeiso.validation.synth.measured_channels`), y_e the same with
+    the truth as the documentation states the effect (``draw_layout_case(without=e)``), and
+    σ each channel's noise level (:func:`_noise_sigma`).  It is the excess over noise that leaving the effect
+    out of an otherwise exact model would leave: the primary of a pair is the larger one
+    (scripts/diagnose_sweep.py), since the two effects of :data:`PAIRS` are hidden at their
+    own single-effect magnitudes and either can dominate a draw.  Empty for ``("none",)``."""
+    hidden = [e for e in case.effects if e != "none"]
+    if not hidden:
+        return {}
+    transverse = set(quiet_channels(case.documented, case.direction))
+    quiet = np.array([s.name in transverse for s in case.documented.sensors])
+    full = synth.measured_channels(case)
+    noise_power = sum(float(np.sum(_noise_sigma(y, quiet, case.noise) ** 2)) * len(y) for _, y in full)
+    sizes = {}
+    for e in hidden:
+        rest = draw_layout_case(case.building, case.effects, case.seed, n_tests=len(case.u0_m),
+                                duration_s=case.duration_s, rate_hz=case.rate_hz, noise=case.noise, without=e)
+        assert rest.u0_m == case.u0_m, "a case drawn without an effect must keep its releases"
+        diff = sum(float(np.sum((y - ye) ** 2)) for (_, y), (_, ye) in zip(full, synth.measured_channels(rest)))
+        sizes[e] = diff / max(noise_power, 1e-300)
+    return sizes
 
 
 def _err(rng, v, nominal) -> float:

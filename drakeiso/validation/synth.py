@@ -289,23 +289,33 @@ def simulate_truth(case: HiddenCase, source: str = "drake"):
     return model.sensor_names(), out
 
 
+def measured_channels(case: HiddenCase, source: str = "drake") -> list:
+    """Per test, (time s, noise-free channels (n, n_channels) m/s²): the truth's accelerations
+    read by the documented sensors as they truly point (a channel turned by φ reads
+    cos φ·a + sin φ·a⊥)."""
+    names, runs = simulate_truth(case, source)
+    real = [s.name for s in case.documented.sensors]
+    out = []
+    for t, a in runs:
+        y = np.zeros((len(t), len(real)))
+        for i, c in enumerate(real):
+            phi = case.orientation.get(c, 0.0)
+            perp = a[:, names.index(c + SHADOW)] if c + SHADOW in names else 0.0
+            y[:, i] = math.cos(phi) * a[:, names.index(c)] + math.sin(phi) * perp
+        out.append((t, y))
+    return out
+
+
 def write_case(case: HiddenCase, out_dir, source: str = "drake"):
     """Write ``model.yaml`` (documented) and ``dataset.yaml`` (+ CSVs); returns both paths."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model_path = out / "model.yaml"
     _dump_spec(case.documented, model_path, _model_file(case).parent)
-    names, runs = simulate_truth(case, source)
     real = [s.name for s in case.documented.sensors]
     rng = np.random.default_rng(10_000 + case.seed)
     tests = []
-    for j, ((t, a), u0) in enumerate(zip(runs, case.u0_m)):
-        y = np.zeros((len(t), len(real)))
-        for i, c in enumerate(real):
-            own = a[:, names.index(c)]
-            phi = case.orientation.get(c, 0.0)
-            perp = a[:, names.index(c + SHADOW)] if c + SHADOW in names else 0.0
-            y[:, i] = math.cos(phi) * own + math.sin(phi) * perp
+    for j, ((t, y), u0) in enumerate(zip(measured_channels(case, source), case.u0_m)):
         rms = np.sqrt(np.mean(y ** 2, axis=0))
         rms = np.maximum(rms, 0.1 * np.median(rms))  # sensor noise floor for quiet channels
         y += case.noise * rms * rng.standard_normal(y.shape)
