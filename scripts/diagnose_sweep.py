@@ -40,12 +40,15 @@ rate of ``unexplained_reported`` among those must be 100 %).  A source that cann
 the case (OpenSees: FPS, μ(v)) is recorded as ``not generated``, not failed.  A resumed sweep
 refuses (exit 2, one line) a finished case run under other ``--tests``, ``--duration``,
 ``--rate``, ``--nominal`` or ``--rounds``; a worker process that dies ends the sweep with a
-one-line error (exit 1), and the same command resumes it.  ``--summarize`` runs nothing and
+one-line error (exit 1), and the same command resumes it, a case cut off mid-way from the
+fits it had finished (OUT/layout/<source>/<case>/<seed>.checkpoint, removed with the case's
+result written).  ``--summarize`` runs nothing and
 summarizes the cases already finished.  A finished case without ``effect_sizes`` gets them
 (and its scores again, from its stored findings) before the summary.
 """
 import argparse
 import json
+import shutil
 import sys
 import tempfile
 import time
@@ -120,7 +123,14 @@ def _finished(futs: dict, out: Path):
                   "to resume", file=sys.stderr)
             raise SystemExit(1) from None
         atomic_write_json(futs[f], r)
+        shutil.rmtree(checkpoint_of(futs[f]), ignore_errors=True)
         yield i, r
+
+
+def checkpoint_of(path: Path) -> Path:
+    """The checkpoint folder of the case whose result is ``path`` (its fits, so that a case
+    interrupted mid-way resumes; removed once the result is written)."""
+    return path.with_suffix(".checkpoint")
 
 
 def summarize(out: Path, effects, sources):
@@ -197,7 +207,7 @@ def score(effects, findings, final_excess, outcome, sizes=None) -> dict:
             "unexplained_reported": outcome == "unexplained"}
 
 
-def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, rounds):
+def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, rounds, checkpoint=None):
     global _LOADED
     if _LOADED is None:
         _LOADED = code_version()
@@ -218,7 +228,7 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
                 model, data = write_layout_case(case, Path(tmp), source)
             except NotImplementedError as e:
                 return {**head, "not_generated": str(e), "wall_time_s": time.time() - t0, "code": _LOADED}
-            diag = Diagnoser(DiagnoseOptions(max_rounds=rounds), log=None).fit(model, data)
+            diag = Diagnoser(DiagnoseOptions(max_rounds=rounds), log=None, checkpoint_dir=checkpoint).fit(model, data)
         excess = float(diag.final["excess_over_noise"])
         sizes = effect_sizes(case)
         return {**head, **score(effects, diag.findings, excess, diag.outcome, sizes),
@@ -368,7 +378,8 @@ def layout_main(a) -> int:
                     print(f"{path}: effect sizes added, scored again", flush=True)
     print(f"{len(todo)} layout cases to run ({a.workers} workers)", flush=True)
     with ProcessPoolExecutor(a.workers) as pool:
-        futs = {pool.submit(run_layout_one, c, src, d, a.tests, duration, a.rate, nominal, a.rounds): path
+        futs = {pool.submit(run_layout_one, c, src, d, a.tests, duration, a.rate, nominal, a.rounds,
+                            checkpoint_of(path)): path
                 for c, src, d, path in todo}
         for i, r in _finished(futs, a.out):
             what = (f"ERROR {r['error']}" if "error" in r else f"not generated: {r['not_generated']}"

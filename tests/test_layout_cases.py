@@ -472,3 +472,24 @@ def test_sweep_reports_a_dead_worker_in_one_line(tmp_path, capsys):
     assert e.value.code == 1 and not (tmp_path / "case.json").exists()
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "worker process died" in err and "run the same command again" in err
+
+
+@pytest.mark.integration
+def test_sweep_case_resumes_from_its_checkpoint(tmp_path, monkeypatch):
+    """A layout case run with a checkpoint folder stores its fits there; run again, it
+    returns the same scores without fitting anything (Fitter.fit raises if called)."""
+    sweep = _sweep()
+    ckpt = tmp_path / "2000.checkpoint"
+    args = (("none",), "drake", 0, 2, 1.0, 100.0, (0.05, 0.10), 1)
+    first = sweep.run_layout_one(*args, checkpoint=ckpt)
+    assert "error" not in first, first.get("trace")
+    assert any(ckpt.glob("*.pkl"))
+    from drakeiso.diagnose import problem
+
+    def refit(*a, **k):
+        raise AssertionError("a checkpointed fit was run again")
+    monkeypatch.setattr(problem.Fitter, "fit", refit)
+    again = sweep.run_layout_one(*args, checkpoint=ckpt)
+    assert "error" not in again, again.get("trace")
+    for k in ("principal", "accepted", "baseline_params", "final_params", "final_excess_over_noise"):
+        assert again[k] == first[k], k
