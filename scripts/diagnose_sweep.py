@@ -341,6 +341,21 @@ def resumed_mismatch(path: Path, settings: dict):
     return None
 
 
+def case_line(r: dict) -> str:
+    """One line of a finished layout case: what was applied, the scores and the wall time."""
+    what = (f"ERROR {r['error']}" if "error" in r else f"not generated: {r['not_generated']}"
+            if "not_generated" in r else
+            f"applied {'+'.join(r['applied']) or 'nothing'}: principal "
+            f"{'ok' if r['principal_correct'] else 'WRONG'}"
+            + ("" if r["secondary_found"] is None else
+               f" (primary {r['primary']}; sizes "
+               + ", ".join(f"{e} {v:.0f}" for e, v in r["effect_sizes"].items())
+               + f" noise powers), secondary {'found' if r['secondary_found'] else 'missed'}")
+            + (f", false {','.join(r['false_findings'])}" if r["false_findings"] else "")
+            + f", excess {r['final_excess_over_noise']:.2f} {r['outcome']}")
+    return f"{r['source']:8s} {r['case']:45s} {r['building']:9s} seed {r['seed']}: {what} ({r['wall_time_s']:.0f} s)"
+
+
 def layout_main(a) -> int:
     from drakeiso.validation.layouts import PAIRS
     cases = [(e,) for e in a.effects.split(",") if e]
@@ -382,16 +397,7 @@ def layout_main(a) -> int:
                             checkpoint_of(path)): path
                 for c, src, d, path in todo}
         for i, r in _finished(futs, a.out):
-            what = (f"ERROR {r['error']}" if "error" in r else f"not generated: {r['not_generated']}"
-                    if "not_generated" in r else
-                    f"applied {'+'.join(r['applied']) or 'nothing'}: principal "
-                    f"{'ok' if r['principal_correct'] else 'WRONG'}"
-                    + ("" if r["secondary_found"] is None else
-                       f", secondary {'found' if r['secondary_found'] else 'missed'}")
-                    + (f", false {','.join(r['false_findings'])}" if r["false_findings"] else "")
-                    + f", excess {r['final_excess_over_noise']:.2f} {r['outcome']}")
-            print(f"[{i}/{len(todo)}] {r['source']:8s} {r['case']:45s} {r['building']:9s} seed {r['seed']}: {what} "
-                  f"({r['wall_time_s']:.0f} s)", flush=True)
+            print(f"[{i}/{len(todo)}] {case_line(r)}", flush=True)
     s = summarize_layout(a.out, cases, sources)
     atomic_write_json(a.out / "layout" / "summary.json", s)
     print(f"\n{'source/case':62s} cases n/g err principal secondary false excess>3 unexplained|>3")

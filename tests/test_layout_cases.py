@@ -414,6 +414,24 @@ def test_sweep_scoring():
     assert s["primary"] == "torsion" and not s["principal_correct"] and s["secondary_found"]
 
 
+def test_sweep_case_line_names_the_primary_and_the_sizes():
+    sweep = _sweep()
+    F = _finding
+    head = {"source": "drake", "case": "torsion+coulomb_friction", "building": "frame3", "seed": 2020,
+            "wall_time_s": 61.0, "outcome": "finding", "final_excess_over_noise": 1.3}
+    sizes = {"torsion": 84.4, "coulomb_friction": 836.9}
+    r = {**head, "effect_sizes": sizes,
+         **sweep.score(("torsion", "coulomb_friction"), [F("coulomb_friction", 1, 0.2), F("torsion", 2, 0.8)],
+                       1.3, "finding", sizes)}
+    line = sweep.case_line(r)
+    assert "\n" not in line and "principal ok (primary coulomb_friction; sizes torsion 84, coulomb_friction 837" in line
+    assert "secondary found" in line and line.endswith("(61 s)")
+    single = {**head, "case": "none", **sweep.score(("none",), [], 1.0, "none"), "effect_sizes": {},
+              "final_excess_over_noise": 1.0, "outcome": "none"}
+    assert "applied nothing: principal ok, excess 1.00 none" in sweep.case_line(single)
+    assert "not generated: FPS" in sweep.case_line({**head, "not_generated": "FPS"})
+
+
 def test_sweep_summary_counts_a_pair_found_in_either_order(tmp_path):
     sweep = _sweep()
     F = _finding
