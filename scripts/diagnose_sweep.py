@@ -268,7 +268,9 @@ def _rate(n, d):
 
 
 def _pair_and_excess_rates(done: list) -> dict:
-    """Over finished cases: the rate of secondaries found (pairs only), the rate of pairs with
+    """Over finished cases: the rate of secondaries found (pairs only), the count of pairs
+    whose secondary is missed while the final model explains the data (not ``unexplained``:
+    these records do not show the secondary), the rate of pairs with
     both hidden effects accepted in either order (``both_found_rate``; ``principal_correct``
     also asks that the primary be applied first), the count of final residuals above 3× the
     noise and the rate of ``unexplained`` among them."""
@@ -276,6 +278,8 @@ def _pair_and_excess_rates(done: list) -> dict:
     gt3 = [r for r in done if r["excess_over_noise_gt3"]]
     both = sum(set(r["effects"]) <= set(r["accepted"]) for r in pair)
     return {"secondary_found_rate": _rate(sum(r["secondary_found"] for r in pair), len(pair)),
+            "secondary_missed_explained": sum(not r["secondary_found"] and r["outcome"] != "unexplained"
+                                              for r in pair),
             "both_found_rate": _rate(both, len(pair)),
             "excess_over_noise_gt3": len(gt3),
             "unexplained_reported_rate": _rate(sum(r["unexplained_reported"] for r in gt3), len(gt3))}
@@ -407,7 +411,8 @@ def layout_main(a) -> int:
               f"{v['with_false_findings']:5d} {v['excess_over_noise_gt3']:8d} {_fmt(v['unexplained_reported_rate']):>13s}")
     for src, v in s["per_source"].items():
         print(f"{src}: {v['cases']} cases; principal correct {_fmt(v['principal_correct_rate'])}, secondary found "
-              f"{_fmt(v['secondary_found_rate'])} (both of a pair {_fmt(v['both_found_rate'])}), "
+              f"{_fmt(v['secondary_found_rate'])} (both of a pair {_fmt(v['both_found_rate'])}; missed with the data "
+              f"explained: {v['secondary_missed_explained']}), "
               f"false findings on none {_fmt(v['false_finding_rate_on_none'])}, "
               f"unexplained reported when excess > 3: {_fmt(v['unexplained_reported_rate'])} "
               f"({v['excess_over_noise_gt3']} cases); code {', '.join(v['code']) or '-'}")

@@ -436,17 +436,19 @@ def test_sweep_summary_counts_a_pair_found_in_either_order(tmp_path):
     sweep = _sweep()
     F = _finding
     pair = ("torsion", "coulomb_friction")
-    runs = {"reversed": [F("coulomb_friction", 1, 0.6), F("torsion", 2, 0.2)],  # both, secondary first
-            "secondary_only": [F("coulomb_friction", 1, 0.6)]}
+    runs = [([F("coulomb_friction", 1, 0.6), F("torsion", 2, 0.2)], "finding"),  # both, secondary first
+            ([F("coulomb_friction", 1, 0.6)], "finding"),  # the secondary only
+            ([F("torsion", 1, 0.6)], "finding"),  # the secondary missed, the data explained
+            ([F("torsion", 1, 0.6)], "unexplained")]  # the secondary missed, the data not explained
     folder = tmp_path / "layout" / "drake" / "+".join(pair)
     folder.mkdir(parents=True)
-    for i, found in enumerate(runs.values()):
-        rec = {"effects": list(pair), "final_excess_over_noise": 1.0, "wall_time_s": 1.0,
-               **sweep.score(pair, found, 1.0, "finding")}
+    for i, (found, outcome) in enumerate(runs):
+        rec = {"effects": list(pair), "final_excess_over_noise": 1.0, "wall_time_s": 1.0, "outcome": outcome,
+               **sweep.score(pair, found, 1.0, outcome)}
         (folder / f"{i}.json").write_text(json.dumps(rec))
     s = sweep.summarize_layout(tmp_path, [pair], ["drake"])["per_source"]["drake"]
-    assert s["principal_correct_rate"] == 0.0 and s["secondary_found_rate"] == 1.0
-    assert s["both_found_rate"] == 0.5
+    assert s["principal_correct_rate"] == 0.5 and s["secondary_found_rate"] == 0.5
+    assert s["both_found_rate"] == 0.25 and s["secondary_missed_explained"] == 1
 
 
 def test_sweep_resume_refuses_cases_run_under_other_conditions(tmp_path, capsys):
