@@ -4,6 +4,7 @@ changes, the office5 geometry's stiffness and the datasets both sources write.  
 runs here."""
 from __future__ import annotations
 
+import copy
 import dataclasses as dc
 import importlib.util
 import json
@@ -513,3 +514,30 @@ def test_sweep_case_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     assert "error" not in again, again.get("trace")
     for k in ("principal", "accepted", "baseline_params", "final_params", "final_excess_over_noise"):
         assert again[k] == first[k], k
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("pair, seed", [(("superstructure_flexibility", "trilinear_hysteresis"), 2013),
+                                        (("trilinear_hysteresis", "coulomb_friction"), 2036)])
+def test_a_trilinear_branch_at_the_release_reads_as_a_smaller_release(pair, seed):
+    """Iwan THM = k2 + EPP(k1 − k2, u_B) + EPP(k0 − k1, u_y): released from u0 > u_B, the
+    u_B element unloads elastically while the motion stays within 2·u_B of u0, and the force
+    is then k1·(u − s) + EPP(k0 − k1) with s = (1 − ρ)(u0 − u_B), ρ = k2/k1: a BHM released
+    from u_B + ρ(u0 − u_B) about a shifted origin, which no accelerometer sees.  On these
+    draws (short reverse yield aside) the BHM at that amplitude reads within 1 noise power of
+    the THM truth, against the branch's full size (> 100) at the same amplitude."""
+    case = draw_layout_case("frame3", pair, seed, n_tests=2, duration_s=6.0, rate_hz=200.0)
+    uB, rho = case.truth_params["u_B"], case.truth_params["k2_ratio"]
+    quiet = np.array([s.name in layouts.quiet_channels(case.documented) for s in case.documented.sensors])
+    thm = synth.measured_channels(case)
+    noise = sum(float(np.sum(layouts._noise_sigma(y, quiet, case.noise) ** 2)) * len(y) for _, y in thm)
+    bhm = copy.deepcopy(case)
+    for b in bhm.truth.isolation.bearings:
+        if b.hysteresis is not None:
+            b.hysteresis.model = "BHM"
+
+    def size(c):
+        return sum(float(np.sum((a - b) ** 2)) for (_, a), (_, b) in zip(thm, synth.measured_channels(c))) / noise
+    assert size(bhm) > 100
+    smaller = dc.replace(bhm, u0_m=[uB + rho * (u - uB) if u > uB else u for u in case.u0_m])
+    assert size(smaller) < 1.0
