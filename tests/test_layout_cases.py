@@ -541,3 +541,25 @@ def test_a_trilinear_branch_at_the_release_reads_as_a_smaller_release(pair, seed
     assert size(bhm) > 100
     smaller = dc.replace(bhm, u0_m=[uB + rho * (u - uB) if u > uB else u for u in case.u0_m])
     assert size(smaller) < 1.0
+
+
+@pytest.mark.integration
+def test_sweep_fills_in_the_sizes_of_a_case_finished_without_them(tmp_path):
+    """A finished pair case without ``effect_sizes`` (scored in the listed order) gets the sizes
+    of its redrawn case and its scores again: Coulomb applied first is then the principal."""
+    sweep = _sweep()
+    pair = ("torsion", "coulomb_friction")
+    settings = dict(building="frame3", effects=list(pair), seed=2020, tests=1, duration_s=1.0, rate_hz=100.0,
+                    nominal=[0.05, 0.1], final_excess_over_noise=1.1, outcome="finding")
+    findings = [dict(effect="coulomb_friction", round=1, gain=0.2, accepted=True),
+                dict(effect="torsion", round=2, gain=0.8, accepted=True)]
+    found = [_finding(f["effect"], f["round"], f["gain"]) for f in findings]
+    path = tmp_path / "2020.json"
+    path.write_text(json.dumps({**settings, "findings": findings, **sweep.score(pair, found, 1.1, "finding")}))
+    assert not json.loads(path.read_text())["principal_correct"]
+    assert sweep.fill_sizes(path) and not sweep.fill_sizes(path)  # filled once
+    r = json.loads(path.read_text())
+    case = draw_layout_case("frame3", pair, 2020, n_tests=1, duration_s=1.0, rate_hz=100.0)
+    assert r["effect_sizes"] == pytest.approx(layouts.effect_sizes(case), rel=1e-12)
+    assert r["effect_sizes"]["coulomb_friction"] > r["effect_sizes"]["torsion"]
+    assert r["primary"] == "coulomb_friction" and r["principal_correct"] and r["secondary_found"]
