@@ -689,3 +689,32 @@ def test_no_extension_wins_over_a_stopped_current_model(tmp_path):
     assert refit is not None and refit.fit.nrmse < fit0.nrmse / 3, (refit, fit0.nrmse)
     assert abs(refit.fit.rung.named()["u0[r1]"] / 0.08 - 1) < 0.01
     assert not results[ext.effect].accepted
+
+
+def test_checkpoint_keys_follow_what_the_inputs_say_not_where_they_are(tmp_path):
+    """The same layout case in another folder, its stiffness file copied beside it and named
+    relatively, has the same input hash; one changed stiffness entry changes it."""
+    import shutil
+    import yaml
+    from drakeiso.diagnose.core import _input_hash
+    from drakeiso.validation.layouts import draw_layout_case, write_layout_case
+
+    case = draw_layout_case("frame3", ("none",), 5, n_tests=1, duration_s=0.5, rate_hz=100.0)
+    model, data = write_layout_case(case, tmp_path / "a", "drake")
+    moved = shutil.copytree(tmp_path / "a", tmp_path / "b")
+    doc = yaml.safe_load(model.read_text())
+    shutil.copy(doc["superstructure"]["stiffness_file"], moved / "stiffness.csv")
+    doc["superstructure"]["stiffness_file"] = "stiffness.csv"
+    (moved / "model.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+
+    def key(m, d):
+        spec, _, ds = load_inputs(m, d)
+        return _input_hash(m, spec, d, ds)
+    assert key(model, data) == key(moved / "model.yaml", moved / "dataset.yaml")
+    rows = (moved / "stiffness.csv").read_text().splitlines()
+    i = next(i for i, r in enumerate(rows) if r and r[0] in "-0123456789")
+    cells = rows[i].split(",")
+    cells[0] = repr(float(cells[0]) * (1 + 1e-9))
+    rows[i] = ",".join(cells)
+    (moved / "stiffness.csv").write_text("\n".join(rows) + "\n")
+    assert key(model, data) != key(moved / "model.yaml", moved / "dataset.yaml")

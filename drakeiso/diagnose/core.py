@@ -406,7 +406,7 @@ class Diagnoser:
 
     def _fit_all(self, model_path, dataset_path, t0) -> Diagnosis:
         """The forward selection of the module docstring, round by round."""
-        self.input_hash = _input_hash(model_path, dataset_path, self.ds)
+        self.input_hash = _input_hash(model_path, self.file_spec, dataset_path, self.ds)
         self.simulations = 0
         ctx = Context.of(self.file_spec, self.ds, self.model_path)
         cur = self._fit_baseline(ctx)
@@ -696,9 +696,15 @@ def check_options(o: DiagnoseOptions) -> None:
         raise InputError(None, "removal_tolerance", f"must be in [0, 1), got {o.removal_tolerance!r}")
 
 
-def _input_hash(model_path, dataset_path, ds) -> str:
-    """Hash of the model and dataset files and of the tests' samples (checkpoint keys)."""
-    h = hashlib.sha256(Path(model_path).read_bytes() + Path(dataset_path).read_bytes())
+def _input_hash(model_path, spec, dataset_path, ds) -> str:
+    """Hash of what the inputs say (checkpoint keys): the model spec, its stiffness file by
+    content rather than path (a copy of the inputs elsewhere resumes from the same
+    checkpoints), the dataset file and the tests' samples."""
+    ss = spec.superstructure
+    h = hashlib.sha256(repr(dc.replace(spec, superstructure=dc.replace(ss, stiffness_file=""))).encode())
+    if ss.stiffness_file:
+        h.update((Path(model_path).parent / ss.stiffness_file).read_bytes())
+    h.update(Path(dataset_path).read_bytes())
     for t in ds.tests:
         h.update(np.ascontiguousarray(t.accelerations_m_s2).tobytes())
     return h.hexdigest()
