@@ -528,16 +528,14 @@ def test_a_trilinear_branch_at_the_release_reads_as_a_smaller_release(pair, seed
     the THM truth, against the branch's full size (> 100) at the same amplitude."""
     case = draw_layout_case("frame3", pair, seed, n_tests=2, duration_s=6.0, rate_hz=200.0)
     uB, rho = case.truth_params["u_B"], case.truth_params["k2_ratio"]
-    quiet = np.array([s.name in layouts.quiet_channels(case.documented) for s in case.documented.sensors])
     thm = synth.measured_channels(case)
-    noise = sum(float(np.sum(layouts._noise_sigma(y, quiet, case.noise) ** 2)) * len(y) for _, y in thm)
     bhm = copy.deepcopy(case)
     for b in bhm.truth.isolation.bearings:
         if b.hysteresis is not None:
             b.hysteresis.model = "BHM"
 
     def size(c):
-        return sum(float(np.sum((a - b) ** 2)) for (_, a), (_, b) in zip(thm, synth.measured_channels(c))) / noise
+        return layouts.size_in_noise_powers(case, thm, synth.measured_channels(c))
     assert size(bhm) > 100
     smaller = dc.replace(bhm, u0_m=[uB + rho * (u - uB) if u > uB else u for u in case.u0_m])
     assert size(smaller) < 1.0

@@ -349,29 +349,35 @@ def _noise_sigma(y: np.ndarray, quiet: np.ndarray, noise: float) -> np.ndarray:
     return sigma
 
 
+def size_in_noise_powers(case: HiddenCase, runs, other) -> float:
+    """Σ (y − y')² / Σ σ² (-) over the tests, channels and samples of two sets of the case's
+    noise-free channels (:func:`drakeiso.validation.synth.measured_channels`), σ each
+    channel's noise level in ``runs`` (:func:`_noise_sigma`)."""
+    transverse = set(quiet_channels(case.documented, case.direction))
+    quiet = np.array([s.name in transverse for s in case.documented.sensors])
+    noise_power = sum(float(np.sum(_noise_sigma(y, quiet, case.noise) ** 2)) * len(y) for _, y in runs)
+    diff = sum(float(np.sum((y - ye) ** 2)) for (_, y), (_, ye) in zip(runs, other))
+    return diff / max(noise_power, 1e-300)
+
+
 def effect_sizes(case: HiddenCase) -> dict:
-    """Hidden effect -> its size in the data, in noise powers (-): Σ (y − y_e)² / Σ σ² over the
-    tests, channels and samples, where y are the case's noise-free channels (drakeiso's
-    truth simulation, :func:`drakeiso.validation.synth.measured_channels`), y_e the same with
-    the truth as the documentation states the effect (``draw_layout_case(without=e)``), and
-    σ each channel's noise level (:func:`_noise_sigma`).  It is the excess over noise that leaving the effect
-    out of an otherwise exact model would leave: the primary of a pair is the larger one
-    (scripts/diagnose_sweep.py), since the two effects of :data:`PAIRS` are hidden at their
-    own single-effect magnitudes and either can dominate a draw.  Empty for ``("none",)``."""
+    """Hidden effect -> its size in the data, in noise powers (-): :func:`size_in_noise_powers`
+    between the case's noise-free channels (drakeiso's truth simulation) and the same with
+    the truth as the documentation states the effect (``draw_layout_case(without=e)``).  It is
+    the excess over noise that leaving the effect out of an otherwise exact model would
+    leave: the primary of a pair is the larger one (scripts/diagnose_sweep.py), since the two
+    effects of :data:`PAIRS` are hidden at their own single-effect magnitudes and either can
+    dominate a draw.  Empty for ``("none",)``."""
     hidden = [e for e in case.effects if e != "none"]
     if not hidden:
         return {}
-    transverse = set(quiet_channels(case.documented, case.direction))
-    quiet = np.array([s.name in transverse for s in case.documented.sensors])
     full = synth.measured_channels(case)
-    noise_power = sum(float(np.sum(_noise_sigma(y, quiet, case.noise) ** 2)) * len(y) for _, y in full)
     sizes = {}
     for e in hidden:
         rest = draw_layout_case(case.building, case.effects, case.seed, n_tests=len(case.u0_m),
                                 duration_s=case.duration_s, rate_hz=case.rate_hz, noise=case.noise, without=e)
         assert rest.u0_m == case.u0_m, "a case drawn without an effect must keep its releases"
-        diff = sum(float(np.sum((y - ye) ** 2)) for (_, y), (_, ye) in zip(full, synth.measured_channels(rest)))
-        sizes[e] = diff / max(noise_power, 1e-300)
+        sizes[e] = size_in_noise_powers(case, full, synth.measured_channels(rest))
     return sizes
 
 
