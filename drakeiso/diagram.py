@@ -5,7 +5,7 @@
     plant_state ──► CondensedStiffness (λk, λc) ───────────────────────┤
     plant_state [, v̇] ──► bearing banks (one LeafSystem per kind) ─────┼─► Adder ─► plant
     plant_state, v̇, a_g ──► SensorSystem ──► sensor_accelerations       │
-    plant_state, a_g ──► EnergyMeter (∫ input power)                    │
+    plant_state, a_g, τ ──► EnergyMeter (∫ input power)                 │
                                                                        ┘
 Exported ports: inputs ``ground_acceleration`` (3, m/s²; must be connected or fixed) and
 ``applied_force`` (nv generalized forces in the plant's velocity order, N on translational
@@ -52,20 +52,23 @@ class AppliedForceInput(LeafSystem):
 
 
 class EnergyMeter(LeafSystem):
-    """Accumulates the input energy of the ground motion, E_in = ∫ (G·a_g)·v dt (state in
-    units of ``energy_scale_J``)."""
+    """Accumulates the input energy of the ground motion and the applied forces,
+    E_in = ∫ (G·a_g + τ_applied)·v dt (state in units of ``energy_scale_J``)."""
 
     def __init__(self, G: np.ndarray, nq: int, energy_scale: float = 1.0):
         super().__init__()
         self.G, self.nq, self.energy_scale_J = G, nq, energy_scale
         self._ag = self.DeclareVectorInputPort("ground_acceleration", 3)
         self._x = self.DeclareVectorInputPort("plant_state", nq + G.shape[0])
+        self._f = self.DeclareVectorInputPort("applied_force", G.shape[0])
         self.DeclareContinuousState(1)
 
     def DoCalcTimeDerivatives(self, context, derivatives):
         v = self._x.Eval(context)[self.nq:]
-        derivatives.get_mutable_vector().SetAtIndex(
-            0, float((self.G @ self._ag.Eval(context)) @ v) / self.energy_scale_J)
+        f = self.G @ self._ag.Eval(context)
+        if self._f.HasValue(context):
+            f = f + self._f.Eval(context)
+        derivatives.get_mutable_vector().SetAtIndex(0, float(f @ v) / self.energy_scale_J)
 
     def input_energy(self, state_vector) -> float:
         """Input energy (J) from this system's continuous state."""
@@ -196,6 +199,7 @@ def MakeIsolatedBuildingDiagram(model: BuildingModel, lambda_k: float | None = N
     meter = builder.AddSystem(EnergyMeter(G, nq, escale))
     meter.set_name("energy_meter")
     builder.Connect(state, meter.GetInputPort("plant_state"))
+    builder.Connect(applied.get_output_port(), meter.GetInputPort("applied_force"))
 
     # one exported input feeds the three consumers of the ground acceleration
     builder.ExportInput(ground.get_input_port(), "ground_acceleration")

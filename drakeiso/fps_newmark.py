@@ -248,7 +248,8 @@ class FPSNewmarkBuilding(NewmarkSystem):
             Tb = np.array([kernel._point(*kernel._get6(qc, vc, cp["bq"][j]), e[c]["pb"][j],
                                          bool(P.is_upward[j]), bool(P.is_sdm[j]))[0] for j in range(self.per)])
             E[2] = np.sum(np.where(P.is_sdm, 0.5 * Nb / P.radius_m * np.sum(Tb[:, :2] ** 2, axis=1), 0.0))
-            self._store(x, c, np.concatenate([qc, vc, np.linalg.solve(M, f - cb), z, E]))
+            a0 = (1.0 - self._held(context, c, o, f - cb)) * np.linalg.solve(M, f - cb)
+            self._store(x, c, np.concatenate([qc, vc, a0, z, E]))
         context.get_mutable_discrete_state_vector().SetFromVector(x)
 
     # ---- physics ---------------------------------------------------------------------

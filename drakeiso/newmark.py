@@ -28,7 +28,9 @@ system); TFP and Bouc–Wen bearings run with the error-controlled integrators.
 Inputs ``ground_acceleration`` (3, m/s²) and ``applied_force`` (nv; N, N·m) are read at
 the step start and held over the step (zero-order hold), unless the ground motion is given
 as samples at construction (``ground_motion``), when a_g(t_{n+1}) enters the end-of-step
-equilibrium as in the peers.  Outputs depend on the discrete state only.
+equilibrium as in the peers.  A release with a ramp (``NewmarkSystem.set_release_ramp``)
+starts held at rest by the jack's force P, which enters f_ext(t_{n+1}) as
+P·max(0, 1 − t_{n+1}/T_r).  Outputs depend on the discrete state only.
 """
 from __future__ import annotations
 
@@ -87,6 +89,9 @@ class NewmarkSystem(LeafSystem):
         ``ground_motion`` (time_s, acc (k, 3) m/s²) or None (the input is held instead)."""
         self._ag_in = self.DeclareVectorInputPort("ground_acceleration", 3)
         self._f_in = self.DeclareVectorInputPort("applied_force", n)
+        self._hold = self.DeclareNumericParameter(BasicVector(np.zeros(n)))
+        self._ramp = self.DeclareNumericParameter(BasicVector(np.zeros(self.C)))
+        self._copy_of_v = np.arange(n) // (n // self.C)
         self._ground = None if ground_motion is None else self._ground_samples(*ground_motion)
         cfg = self.config
         self.DeclarePeriodicDiscreteUpdateEvent(cfg.time_step_s * cfg.steps_per_update, 0.0, self._step)
@@ -126,7 +131,41 @@ class NewmarkSystem(LeafSystem):
             F = np.tile(self.G @ self._ag_in.Eval(context), (n + 1, 1))
         if self._f_in.HasValue(context):
             F = F + self._f_in.Eval(context)
+        T = np.asarray(context.get_numeric_parameter(self._ramp).get_value())
+        if np.any(T > 0):
+            t = np.arange(k, k + n + 1)[:, None] * self.config.time_step_s
+            Tv = T[self._copy_of_v][None, :]
+            F = F + np.asarray(context.get_numeric_parameter(self._hold).get_value()) * np.where(
+                Tv > 0, np.clip(1.0 - t / np.where(Tv > 0, Tv, 1.0), 0.0, 1.0), 0.0)
         return F
+
+    def set_release_ramp(self, context, ramp_s) -> None:
+        """The release ramp T_r (s) of each copy (0: released at once), read by the next
+        ``set_initial_state``: a copy with T_r > 0 starts held at rest by the jack force
+        P = −(the generalized force at t = 0) = −M·a0, the force that held the push, and
+        the jack releases it linearly, τ_jack(t) = P·max(0, 1 − t/T_r), as a test rig does
+        (and as drakeiso.validation.opensees_data's ``release_ramp_s``); a ramp shorter than
+        the step is held in part (:meth:`_held`)."""
+        T = np.broadcast_to(np.asarray(ramp_s, float), (self.C,))
+        if not np.all(np.isfinite(T) & (T >= 0)):
+            raise ValueError(f"release ramps must be finite and >= 0 s, got {T}")
+        context.get_mutable_numeric_parameter(self._ramp).SetFromVector(T)
+
+    def _held(self, context, c: int, o: int, force_N: np.ndarray) -> float:
+        """Record the jack force of copy ``c`` (velocity block from ``o``) at t = 0,
+        −w·``force_N`` (``force_N`` = M·a0, the generalized force the jack balances), and
+        return w, the fraction held: the initial acceleration is (1 − w)·a0.  w = 1 for a
+        ramp T_r ≥ h, 0 without a ramp, and T_r/h for a ramp shorter than the step, which
+        the end-of-step equilibrium cannot resolve (the force is gone at t = h): that keeps
+        the response continuous in T_r down to the instant release at T_r = 0, so a fitted
+        ramp has a finite derivative there."""
+        T = float(context.get_numeric_parameter(self._ramp).get_value()[c])
+        w = min(1.0, T / self.config.time_step_s)
+        P = context.get_mutable_numeric_parameter(self._hold)
+        v = np.array(P.get_value())
+        v[o:o + len(force_N)] = -w * np.asarray(force_N)
+        P.SetFromVector(v)
+        return w
 
     def _out_sensors(self, context, out):
         q, v, a, _, _ = self.split(self._x(context))
@@ -241,7 +280,8 @@ class NewmarkBuilding(NewmarkSystem):
 
     def set_initial_state(self, context, q, v, z_list, ground_m_s2=np.zeros(3), applied_N=None):
         """State [q, v, a0, z, 0, 0] with a0 from the equilibrium at t = 0:
-        M·a0 = τ_b(q, v, z) − (C·v + K·q) + G·a_g + τ_applied."""
+        M·a0 = τ_b(q, v, z) − (C·v + K·q) + G·a_g + τ_applied, or a0 = 0 held by the jack
+        for a copy with a release ramp (:meth:`set_release_ramp`)."""
         x = np.concatenate([q, v, np.zeros(self.nv)] + [np.ravel(z) for z in z_list] + [np.zeros(self.n_banks + 2)])
         context.get_mutable_discrete_state_vector().SetFromVector(x)
         e = self._el.Eval(context)
@@ -255,7 +295,10 @@ class NewmarkBuilding(NewmarkSystem):
         Kb, Db = self.linear_blocks(e["lam"])
         rhs = (self.G @ np.asarray(ground_m_s2, float) + (0 if applied_N is None else applied_N) + tau).reshape(self.C, -1)
         rhs -= np.einsum("cij,cj->ci", Kb, Q) + np.einsum("cij,cj->ci", Db, V)
-        x[2 * self.nv: 3 * self.nv] = np.linalg.solve(self.Mb, rhs[..., None]).ravel()
+        a0 = np.linalg.solve(self.Mb, rhs[..., None])[..., 0]
+        for c in range(self.C):  # a copy with a release ramp starts held (_held)
+            a0[c] *= 1.0 - self._held(context, c, c * self.nvc, rhs[c])
+        x[2 * self.nv: 3 * self.nv] = a0.ravel()
         context.get_mutable_discrete_state_vector().SetFromVector(x)
 
     def linear_blocks(self, lam):

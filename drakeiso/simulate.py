@@ -16,7 +16,11 @@ results, docs/composition.md).
 Excitations (initial states by drakeiso.diagram.SetInitialState):
   * ``release``: every floor displaced by u0 along a plan direction (the superstructure
     undeformed: a static push acts only on the base and moves the rest rigidly), at rest,
-    bearing states as after a monotonic quasi-static push; released at t = 0.
+    bearing states as after a monotonic quasi-static push; released at t = 0, at once or,
+    with ``release_ramp_s`` = T_r > 0, by a jack whose force P = −M·a0 (the generalized
+    force that holds that state at rest) falls linearly to 0 over T_r:
+    τ_jack(t) = P·max(0, 1 − t/T_r) (:class:`ReleaseJack`; a test rig's release takes some
+    milliseconds).
   * ``impulse``: every floor given the same initial plan velocity.
   * ``ground_motion``: ground acceleration history [x, y, z] (m/s²), first-order hold.
 """
@@ -26,7 +30,7 @@ import dataclasses as dc
 
 import numpy as np
 from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
@@ -70,14 +74,18 @@ class Excitation:
     initial_velocity_m_s: tuple = (0.0, 0.0)
     ground_time_s: np.ndarray | None = None
     ground_acceleration_m_s2: np.ndarray | None = None  # (n, 3)
+    release_ramp_s: float = 0.0
+    """Duration T_r (s) of a release's linear ramp of the jack force (0: at once)."""
 
     @staticmethod
-    def release(u0_m: float, direction=(1.0, 0.0)) -> "Excitation":
+    def release(u0_m: float, direction=(1.0, 0.0), ramp_s: float = 0.0) -> "Excitation":
         d = np.asarray(direction, float)
         n = np.linalg.norm(d)
         if not np.isfinite(n) or n == 0:
             raise ValueError("release direction must be a non-zero plan vector")
-        return Excitation("release", float(u0_m), tuple(d / n))
+        if not (np.isfinite(ramp_s) and ramp_s >= 0):
+            raise ValueError(f"release ramp must be a finite duration >= 0 s, got {ramp_s}")
+        return Excitation("release", float(u0_m), tuple(d / n), release_ramp_s=float(ramp_s))
 
     @staticmethod
     def impulse(velocity_m_s) -> "Excitation":
@@ -132,6 +140,35 @@ def ground_source(builder: DiagramBuilder, excitation: Excitation):
     return src
 
 
+class ReleaseJack(LeafSystem):
+    """The jack of a release test: output ``applied_force`` (nv, N and N·m) =
+    P·max(0, 1 − t/T_r) per DOF, P the hold force and T_r the ramp (s; 0: no force) of the
+    DOF's copy, both numeric parameters (:meth:`set_hold`)."""
+
+    def __init__(self, nv: int):
+        super().__init__()
+        self._P = self.DeclareNumericParameter(BasicVector(np.zeros(nv)))
+        self._T = self.DeclareNumericParameter(BasicVector(np.zeros(nv)))
+        self.DeclareVectorOutputPort("applied_force", nv, self._calc, {self.time_ticket(), self.all_parameters_ticket()})
+
+    def set_hold(self, context, hold_N, ramp_s) -> None:
+        """Hold force P (nv, N and N·m) and ramp T_r (nv, s) per DOF."""
+        context.get_mutable_numeric_parameter(self._P).SetFromVector(np.asarray(hold_N, float))
+        context.get_mutable_numeric_parameter(self._T).SetFromVector(np.asarray(ramp_s, float))
+
+    def _calc(self, context, out):
+        T = np.asarray(context.get_numeric_parameter(self._T).get_value())
+        P = np.asarray(context.get_numeric_parameter(self._P).get_value())
+        frac = np.where(T > 0, np.clip(1.0 - context.get_time() / np.where(T > 0, T, 1.0), 0.0, 1.0), 0.0)
+        out.SetFromVector(P * frac)
+
+
+def release_ramps(building: IsolatedBuilding, excitations) -> np.ndarray:
+    """T_r (s) of each copy's excitation (0 for all but ramped releases)."""
+    T = np.array([ex.release_ramp_s if ex.kind == "release" else 0.0 for ex in excitations], float)
+    return T if len(T) == building.layout.n_copies else np.zeros(building.layout.n_copies)
+
+
 def set_initial_conditions(building: IsolatedBuilding, context, excitations):
     """Write the initial state of each copy's excitation into the root ``context``
     (drakeiso.diagram.SetInitialState: releases displace, impulses set velocities)."""
@@ -176,6 +213,9 @@ class Runner:
         sys = builder.AddSystem(self.building.diagram)
         src = ground_source(builder, self.excitations[0])
         builder.Connect(src.get_output_port(), sys.GetInputPort("ground_acceleration"))
+        self.jack = builder.AddSystem(ReleaseJack(self.building.layout.nv))
+        self.jack.set_name("release_jack")
+        builder.Connect(self.jack.get_output_port(), sys.GetInputPort("applied_force"))
         self.root = builder.Build()
         self.sys = sys
         self.src = src
@@ -263,6 +303,7 @@ class Runner:
         pc = b.plant.GetMyContextFromRoot(self.context)
         z = [bank.GetMyContextFromRoot(self.context).get_continuous_state_vector().CopyToVector()[
             : bank.nb * bank.n_states_per_bearing] for bank in nm.banks]
+        nm.set_release_ramp(ctx, release_ramps(b, self.excitations))
         ex = self.excitations[0]
         ag0 = ex.ground_acceleration_m_s2[0] if ex.kind == "ground_motion" else np.zeros(3)
         nm.set_initial_state(ctx, b.plant.GetPositions(pc), b.plant.GetVelocities(pc), z, ag0)
@@ -345,6 +386,7 @@ class Runner:
         ctx.SetTime(0.0)
         ctx.SetContinuousState(np.zeros(ctx.num_continuous_states()))
         set_initial_conditions(self.building, ctx, self.excitations)
+        self._hold_release(ctx)
         integ = self.simulator.get_mutable_integrator()
         self.simulator.Initialize()
         integ.StartDenseIntegration()
@@ -354,6 +396,21 @@ class Runner:
         times = np.arange(n_out) * output_dt_s
         return self._sample(traj, times, energy, integ.get_num_steps_taken(),
                             integ.get_num_derivative_evaluations())
+
+    def _hold_release(self, ctx) -> None:
+        """Set the jack (:class:`ReleaseJack`) of every copy with a ramped release to the
+        force that holds its initial state at rest, P = −M·a0 (a0 the generalized
+        acceleration the state has without the jack)."""
+        b, jc = self.building, self.jack.GetMyMutableContextFromRoot(ctx)
+        nv = b.layout.nv
+        T = release_ramps(b, self.excitations)
+        self.jack.set_hold(jc, np.zeros(nv), np.zeros(nv))
+        if not np.any(T > 0):
+            return
+        Tv = T[np.arange(nv) // (nv // len(T))]
+        a0 = self.sys.GetOutputPort("generalized_acceleration").Eval(self.sys.GetMyContextFromRoot(ctx))
+        M = b.plant.CalcMassMatrix(b.plant.GetMyContextFromRoot(ctx))
+        self.jack.set_hold(jc, np.where(Tv > 0, -M @ a0, 0.0), Tv)
 
     def _knot_sampling(self, times) -> bool:
         """Fixed-step run whose output times all fall on integrator steps: the dense

@@ -394,23 +394,6 @@ sensors:
 """
 
 
-def test_release_ramp_is_the_moving_average_of_the_instant_release():
-    """problem.release_ramp against closed forms: a step c (t ≥ 0) seen through a ramp of T
-    is c·min(t, T)/T; sin(ωt) is [cos(ω(t − T)) − cos(ωt)]/(ωT) for t ≥ T (to the
-    interpolation's dt²·ω/(8T) at each end); T = 0 leaves the response as it is."""
-    from drakeiso.diagnose.problem import release_ramp
-    dt, T, w = 1e-3, 0.0234, 2 * np.pi * 3.0
-    t = np.arange(0, 1.0, dt)
-    step = np.full((len(t), 2), [2.0, -1.0])
-    assert np.allclose(release_ramp(step, T, dt), np.minimum(t, T)[:, None] / T * [2.0, -1.0], atol=1e-12)
-    y = release_ramp(np.sin(w * t)[:, None], T, dt)[:, 0]
-    late = t >= T + dt
-    exact = (np.cos(w * (t - T)) - np.cos(w * t)) / (w * T)
-    # the integral interpolated linearly between samples: error ≤ dt²·ω/(8·T) at each end
-    assert np.max(np.abs(y[late] - exact[late])) < 2 * dt ** 2 * w / (8 * T)
-    assert release_ramp(step, 0.0, dt) is step
-
-
 BLOCK_SLIDERS = BLOCK.replace("sensors:", """\
     - {name: S1, position_m: [0.0, -2.0], friction: {model: CCFM, friction_force_N: 1.5e4, stick_stiffness_N_per_m: 2.0e9}}
     - {name: S2, position_m: [0.0, 2.0], friction: {model: CCFM, friction_force_N: 1.5e4, stick_stiffness_N_per_m: 2.0e9}}
@@ -419,11 +402,11 @@ sensors:""")
 22 Hz stick mode of the block)."""
 
 
-def _opensees_block(tmp_path, ramp_s=0.0, text=BLOCK, **opensees):
+def _opensees_block(tmp_path, ramp_s=0.0, text=BLOCK, ramps=(0.0,), **opensees):
     """One OpenSees release of BLOCK (u0 0.08 m along x, 2 s after a 0.5 s hold, its own
     Newmark, an 80 Hz zero-phase anti-alias filter, 200 Hz, no noise, a linear release
-    ramp of ``ramp_s`` s) and drakeiso's instant release of the same truth; returns (the
-    dataset, {test: drakeiso's predicted channels})."""
+    ramp of ``ramp_s`` s) and drakeiso's releases of the same truth with each ramp of
+    ``ramps`` (s); returns (the dataset, {ramp: {test: drakeiso's predicted channels}})."""
     from drakeiso.validation.peers import opensees_available
     if not opensees_available():
         pytest.skip("openseespy.opensees cannot be imported")
@@ -439,80 +422,43 @@ def _opensees_block(tmp_path, ramp_s=0.0, text=BLOCK, **opensees):
                                         pre_release_s=0.5, release_ramp_s=ramp_s, **opensees)
     ds = load_dataset(man)
     (t,) = ds.tests
-    sim = simulate(model, Excitation.release(0.08, (1.0, 0.0)), (t.n_samples - 1) / t.sample_rate_hz,
-                   output_dt_s=1.0 / t.sample_rate_hz).sensor_accelerations_m_s2
-    return ds, {t.name: sim[:, [model.sensor_names().index(c) for c in t.channel_names]]}
+    cols = [model.sensor_names().index(c) for c in t.channel_names]
+    pred = {}
+    for T in ramps:
+        sim = simulate(model, Excitation.release(0.08, (1.0, 0.0), ramp_s=T), (t.n_samples - 1) / t.sample_rate_hz,
+                       output_dt_s=1.0 / t.sample_rate_hz).sensor_accelerations_m_s2
+        pred[T] = {t.name: sim[:, cols]}
+    return ds, pred
 
 
-def test_fitted_release_ramp_reads_opensees_ramped_releases(tmp_path):
-    """OpenSees releases of BLOCK with a 20 ms linear release ramp: drakeiso's instant
-    release seen through a 20 ms ramp (problem.release_ramp) matches them to NRMSE < 0.01
-    (measured 0.0038), against 0.043 with no ramp and 0.050 with 30 ms."""
+def test_ramped_release_matches_opensees_ramped_releases(tmp_path):
+    """OpenSees releases of BLOCK with a 20 ms linear ramp of the holding force: drakeiso's
+    release simulated with the same ramp (drakeiso.simulate.Excitation.release_ramp_s)
+    matches them to NRMSE < 0.005, at least 5× closer than with no ramp or a 30 ms one."""
     from drakeiso.diagnose.problem import Residuals
-    ds, pred = _opensees_block(tmp_path, ramp_s=0.02)
+    ds, pred = _opensees_block(tmp_path, ramp_s=0.02, ramps=(0.0, 0.02, 0.03))
     (t,) = ds.tests
     res = Residuals(ds, {t.name: list(t.channel_names)}, set())
-    err = {T: res.nrmse(res.of(pred, {}, T)) for T in (0.0, 0.02, 0.03)}
-    assert err[0.02] < 0.01, err
+    err = {T: res.nrmse(res.of(p, {})) for T, p in pred.items()}
+    assert err[0.02] < 0.005, err
     assert err[0.0] > 5 * err[0.02] and err[0.03] > 5 * err[0.02], err
 
 
-def test_release_ramp_after_the_first_reversal_is_the_delay():
-    """problem.release_ramp with ``linear_s``: the ramp's average up to linear_s −
-    RAMP_BLEND_S/2, the delay y(t − T/2) after linear_s + RAMP_BLEND_S/2 (exact for the
-    piecewise-linear y, to dt²·ω²/8 for a sine), a convex blend between."""
-    from drakeiso.diagnose.problem import RAMP_BLEND_S, release_ramp
-    dt, T, w, ts = 1e-3, 0.0234, 2 * np.pi * 3.0, 0.4
-    t = np.arange(0, 1.5, dt)
-    y = np.sin(w * t)[:, None]
-    avg, out = release_ramp(y, T, dt)[:, 0], release_ramp(y, T, dt, ts)[:, 0]
-    early, late = t <= ts - RAMP_BLEND_S / 2, t >= ts + RAMP_BLEND_S / 2
-    assert np.array_equal(out[early], avg[early])
-    assert np.max(np.abs(out[late] - np.sin(w * (t[late] - T / 2)))) < dt ** 2 * w ** 2 / 8 + 1e-12
-    mid = ~early & ~late
-    lo, hi = np.minimum(avg, np.sin(w * (t - T / 2))), np.maximum(avg, np.sin(w * (t - T / 2)))
-    assert np.all((out[mid] >= lo[mid] - 1e-12) & (out[mid] <= hi[mid] + 1e-12))
-    ramp = np.clip(t - 0.3, 0.0, None)[:, None] * np.array([1.0, -2.0])  # piecewise linear
-    assert np.allclose(release_ramp(ramp, T, dt, ts)[late], np.clip(t[late] - T / 2 - 0.3, 0, None)[:, None]
-                       * np.array([1.0, -2.0]), atol=1e-12)
-    assert release_ramp(y, 0.0, dt, ts) is y
-
-
-def test_first_reversal_of_a_free_vibration():
-    """problem.first_reversal_s: half the period of a damped free vibration read on two
-    in-phase channels with noise, an offset and a decaying 3.1 Hz mode (to 0.03 s), inf for a
-    record with no motion."""
-    from drakeiso.diagnose.problem import first_reversal_s
-    rng = np.random.default_rng(3)
-    fs, f = 200.0, 0.45
-    t = np.arange(0, 8, 1 / fs)
-    a = -np.cos(2 * np.pi * f * t) * np.exp(-0.05 * 2 * np.pi * f * t)
-    y = np.column_stack([a, 0.8 * a + 0.1 * np.sin(2 * np.pi * 3.1 * t) * np.exp(-2 * t)]) + 0.02
-    y += 0.02 * rng.standard_normal(y.shape)
-    t_zero = np.arccos(0.0) / (2 * np.pi * f)  # the acceleration's first zero, a quarter period
-    assert first_reversal_s(y, fs, 3) == pytest.approx(2 * t_zero, abs=2 * 2 / fs + 0.01)
-    assert first_reversal_s(np.full((100, 2), 0.3), fs) == math.inf  # a record with no motion
-
-
-def test_ramp_delay_after_the_first_reversal_reads_opensees_slider_transients(tmp_path):
-    """OpenSees releases of BLOCK_SLIDERS with a 20 ms ramp of the holding force (both
-    simulators at the same stick stiffness; with no ramp they agree to NRMSE 0.0045):
-    drakeiso's instant release seen through the ramp's average until the first reversal and
-    its delay after (the Residuals' reading) matches them to NRMSE < 0.03 at its best ramp
-    (measured 0.016 at 24 ms: the sliders hold the block until the force has dropped below
-    their friction), more than 3× closer than the average all through (0.087 at 22 ms),
-    which also averages the stick–slip transients of the later reversals."""
+def test_ramped_release_matches_opensees_slider_transients(tmp_path):
+    """OpenSees releases of BLOCK_SLIDERS with a 20 ms ramp of the holding force, both
+    simulators at the same stick stiffness (with no ramp they agree to NRMSE 0.0045): the
+    simulated ramp matches them to NRMSE < 0.012 at the true ramp (measured 0.0091; with no
+    ramp 0.33).  The sliders hold the
+    block until the force has dropped below their friction, and their stick–slip transients
+    at the later reversals are the building's own, which no reading of an instant release
+    through a ramp gives."""
     from drakeiso.diagnose.problem import Residuals
-    ds, pred = _opensees_block(tmp_path, ramp_s=0.02, text=BLOCK_SLIDERS, duration_s=4.0,
+    ds, pred = _opensees_block(tmp_path, ramp_s=0.02, text=BLOCK_SLIDERS, duration_s=4.0, ramps=(0.0, 0.02),
                                stick_stiffness_N_per_m=2.0e9)
     (t,) = ds.tests
     res = Residuals(ds, {t.name: list(t.channel_names)}, set())
-    assert 0.5 < res.reversal_s[t.name] < 3.0
-    grid = np.arange(0.015, 0.0355, 0.001)
-    blended = min(res.nrmse(res.of(pred, {}, T)) for T in grid)
-    res.reversal_s = {t.name: math.inf}
-    averaged = min(res.nrmse(res.of(pred, {}, T)) for T in grid)
-    assert blended < 0.03 and blended < averaged / 3, (blended, averaged)
+    err = {T: res.nrmse(res.of(p, {})) for T, p in pred.items()}
+    assert err[0.02] < 0.012 and err[0.0] > 10 * err[0.02], err
 
 
 def _block_slider_releases(tmp_path, truth, seed):
@@ -585,6 +531,7 @@ def test_residuals_leave_out_the_anti_aliased_release_samples(tmp_path):
     of the release step makes it more than 10× that (measured 0.046)."""
     from drakeiso.diagnose.problem import RELEASE_GUARD_S, Residuals
     ds, pred = _opensees_block(tmp_path)
+    pred = pred[0.0]
     (t,) = ds.tests
     assert int(np.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9)) == 3
     guarded = Residuals(ds, {t.name: list(t.channel_names)}, set())

@@ -102,7 +102,7 @@ def inputs_of(fit, fitter) -> Inputs:
     res = fitter.res
     pred, perp = {}, {}
     angles = fitter._angles(fit.rung.values)
-    oriented = res.oriented(fit.predictions, angles, fitter._ramp(fit.rung.values))
+    oriented = res.oriented(fit.predictions, angles)
     for k in res.tests:
         own, pp = res.split(k, fit.predictions[k])
         pred[k] = oriented[k][: len(res.meas[k])]

@@ -296,7 +296,8 @@ def _write_default_stick(spec, ctx: Context) -> None:
 
 def _release_ramp() -> Parameter:
     """The release's duration T_r (s, 0–RELEASE_RAMP_MAX_S, one for all tests: the test
-    rig's), applied to the predictions (drakeiso.diagnose.problem.release_ramp)."""
+    rig's), simulated as the jack force falling linearly over T_r
+    (drakeiso.simulate.Excitation.release_ramp_s)."""
     return P("release_ramp_s", RELEASE_RAMP_PATH, 0.0, RELEASE_RAMP_MAX_S, 0.0)
 
 

@@ -139,13 +139,11 @@ class Residuals:
         self.channels = {k: list(v) for k, v in channels.items()}
         self.shadowed = set(shadowed)
         self.meas, self.scale, self.sigma, self.guard = {}, {}, {}, {}
-        self.reversal_s = {}  # test -> first reversal of the measured motion, s (release_ramp)
         self.rate_hz = {t.name: t.sample_rate_hz for t in dataset.tests}
         for t in dataset.tests:
             self.guard[t.name] = int(math.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9))
             y = t.accelerations_m_s2[:, [t.channel_names.index(c) for c in self.channels[t.name]]]
             self.meas[t.name] = y
-            self.reversal_s[t.name] = first_reversal_s(y, t.sample_rate_hz, self.guard[t.name]) if y.size else math.inf
             sd = np.std(y, axis=0)
             # a channel that hardly moves (e.g. transverse to the release) is normalised by a
             # floor of 10 % of the test's liveliest channel, not by its own (noise) level
@@ -165,9 +163,8 @@ class Residuals:
         sh = [c for c in chans if c in self.shadowed]
         return p[:, :nc], {c: p[:, nc + j] for j, c in enumerate(sh)}
 
-    def oriented(self, pred: dict, angles: dict, ramp_s: float = 0.0) -> dict:
-        """Predicted channels (n, nc) per test, each read along its corrected direction, and
-        seen through a release ramp of ``ramp_s`` s (:func:`release_ramp`)."""
+    def oriented(self, pred: dict, angles: dict) -> dict:
+        """Predicted channels (n, nc) per test, each read along its corrected direction."""
         out = {}
         for k, p in pred.items():
             own, perp = self.split(k, p)
@@ -179,13 +176,13 @@ class Residuals:
                 if c in self.channels[k]:
                     i = self.channels[k].index(c)
                     y[:, i] = math.cos(phi) * own[:, i] + (math.sin(phi) * perp[c] if c in perp else 0.0)
-            out[k] = release_ramp(y, ramp_s, 1.0 / self.rate_hz[k], self.reversal_s[k])
+            out[k] = y
         return out
 
-    def of(self, pred: dict, angles: dict, ramp_s: float = 0.0) -> dict:
+    def of(self, pred: dict, angles: dict) -> dict:
         """Normalised residuals (n, nc) per test; invalid predictions give INVALID."""
         out = {}
-        for k, y in self.oriented(pred, angles, ramp_s).items():
+        for k, y in self.oriented(pred, angles).items():
             e = y[: len(self.meas[k])] - self.meas[k]
             if e.shape != self.meas[k].shape or not np.all(np.isfinite(e)) or np.max(np.abs(e)) > 1e6:
                 out[k] = np.full(self.meas[k].shape, INVALID)
@@ -206,84 +203,6 @@ class Residuals:
     def channel_nrmse(self, res: dict) -> dict:
         return {k: {c: float(v) for c, v in zip(self.channels[k], np.sqrt(np.mean(res[k] ** 2, axis=0)))}
                 for k in res}
-
-
-def release_ramp(y: np.ndarray, ramp_s: float, dt_s: float, linear_s: float = math.inf) -> np.ndarray:
-    """A release's response ``y`` (n, ...) sampled every ``dt_s`` s from the instant t = 0,
-    as seen when the holding force is released linearly over ``ramp_s`` = T_r s instead.
-
-    Until ``linear_s`` (s): y_T(t) = (1/T_r)·∫_0^T_r y(t − s) ds with y = 0 before the
-    release, the superposition of instantaneous releases of the force's pieces, exact for a
-    linear building: it delays the response by T_r/2 and attenuates it by sinc(f·T_r).
-    After ``linear_s``: y(t − T_r/2), the delay alone, blended linearly over
-    ``RAMP_BLEND_S`` centred on ``linear_s``.  The superposition holds while the response is
-    linear in the released force; after the first reversal of the motion (``linear_s``,
-    :func:`first_reversal_s`) the sliders' stick–slip transients start at reversals of the
-    delayed motion and are not averaged over T_r.  Measured on OpenSees data of a frame3
-    layout (20 ms ramp, two 6 s releases at 200 Hz, the true stick stiffness, the other
-    coordinates as fitted with the average all through): the base channels left 7.3–7.9×
-    their noise power with the average all through (their 35 Hz stick transients
-    attenuated by sinc(0.77) = 0.30), 1.9–2.0× with the delay after the first reversal
-    (1.09 s), and 28–32× with the delay alone (the release's own transient).
-    T_r ≤ 1 µs: ``y`` itself.  Why a ramp at all: a test rig's release takes some
-    milliseconds; on OpenSees data made with a 20 ms ramp (frame3 layout, two 6 s releases
-    at 100 Hz) the calibrated baseline left 5.8× the noise power with an instantaneous
-    release, and 1.15× with the fitted ramp (22.7 ms).  The integral and the delay of the
-    piecewise-linear y are exact between samples, so that y_T → y as T_r → 0 (a ramp
-    coordinate at its lower bound has a smooth finite-difference column)."""
-    if ramp_s <= 1e-6:
-        return y
-    n = len(y)
-    flat = y.reshape(n, -1)
-    integral = np.concatenate([np.zeros((1, flat.shape[1])), np.cumsum(0.5 * (flat[1:] + flat[:-1]) * dt_s, axis=0)])
-    # ∫_0^q of the piecewise-linear y, exactly (so that y_T → y as T_r → 0)
-    q = np.arange(n) * dt_s - ramp_s
-    j = np.clip(np.floor(q / dt_s).astype(int), 0, n - 2)
-    s = (q - j * dt_s)[:, None]
-    earlier = integral[j] + flat[j] * s + (flat[j + 1] - flat[j]) * s ** 2 / (2 * dt_s)
-    earlier[q < 0] = 0.0
-    out = (integral - earlier) / ramp_s
-    t = np.arange(n) * dt_s
-    w = np.clip((linear_s + 0.5 * RAMP_BLEND_S - t) / RAMP_BLEND_S, 0.0, 1.0)
-    late = w < 1.0
-    if late.any():
-        qd = t[late] - 0.5 * ramp_s
-        jd = np.clip(np.floor(qd / dt_s).astype(int), 0, n - 2)
-        a = ((qd - jd * dt_s) / dt_s)[:, None]
-        delayed = (1.0 - a) * flat[jd] + a * flat[jd + 1]
-        delayed[qd < 0] = 0.0
-        wl = w[late][:, None]
-        out[late] = wl * out[late] + (1.0 - wl) * delayed
-    return out.reshape(y.shape)
-
-
-RAMP_BLEND_S = 0.1
-"""Width of the linear blend from the ramp's average to its delay (s; :func:`release_ramp`)."""
-
-REVERSAL_SMOOTHING_S = 0.1
-"""Moving-average window of the summed measured channels whose sign change dates the
-first reversal (s; :func:`first_reversal_s`)."""
-
-
-def first_reversal_s(y: np.ndarray, rate_hz: float, guard: int = 0) -> float:
-    """Time of the first reversal of a release's motion (s after the release) from its
-    measured channels ``y`` (n, nc; m/s²): twice the first sign change, after the ``guard``
-    samples, of the sum of the channels less their means, smoothed over
-    ``REVERSAL_SMOOTHING_S``.  In the isolation mode every floor moves in phase, so the sum
-    follows it (a single upper channel changes sign early with the superstructure's
-    modes: 0.19 s on a frame3 layout whose summed channels change sign at 0.54 s); a free
-    vibration's acceleration changes sign a quarter period after the release and its
-    velocity half a period after.  inf when the sum never changes sign (no motion)."""
-    y = np.asarray(y, float)
-    if y.ndim == 1:
-        y = y[:, None]
-    c = np.sum(y - y.mean(axis=0), axis=1)
-    m = max(1, int(round(REVERSAL_SMOOTHING_S * rate_hz)))
-    sm = np.convolve(c, np.ones(m) / m, mode="same")[guard:]
-    if len(sm) < 2 or sm[0] == 0.0:
-        return math.inf
-    flips = np.nonzero(np.sign(sm) != np.sign(sm[0]))[0]
-    return 2.0 * (guard + int(flips[0])) / rate_hz if len(flips) else math.inf
 
 
 RELEASE_RAMP_MAX_S = 0.1
@@ -406,11 +325,11 @@ class Fitter:
         chans = {t.name: [c for c in self.problem._channels(t) if not c.endswith(SHADOW)] for t in dataset.tests}
         self.res = Residuals(dataset, chans, {c[: -len(SHADOW)] for c in self.problem._shadowed})
         self.params = rung.params
-        post = [i for i, p in enumerate(self.params) if p.path.startswith(ORIENTATION) or p.path == RELEASE_RAMP_PATH]
+        post = [i for i, p in enumerate(self.params) if p.path.startswith(ORIENTATION)]
         self.sim_idx = [i for i in range(len(self.params)) if i not in post]
         self.out_idx = post
-        """Coordinates applied to the predictions after the simulation (orientation, release
-        ramp): their Jacobian columns need no simulation."""
+        """Coordinates applied to the predictions after the simulation (orientation): their
+        Jacobian columns need no simulation."""
         self.simulations = 0
         self.newmark = isinstance(self.problem.config, NewmarkConfig)
         """True when the rung is stepped by the Newmark scheme (DIAGNOSIS_SCHEME)."""
@@ -422,10 +341,6 @@ class Fitter:
     def _angles(self, values):
         return {self.params[i].path[len(ORIENTATION):]: float(values[i]) for i in self.out_idx
                 if self.params[i].path.startswith(ORIENTATION)}
-
-    def _ramp(self, values) -> float:
-        """The release-ramp duration T_r (s) of ``values`` (0 without the coordinate)."""
-        return sum(float(values[i]) for i in self.out_idx if self.params[i].path == RELEASE_RAMP_PATH)
 
     def predict_units(self, xs):
         """Raw predictions for unit vectors xs (None where the candidate is invalid)."""
@@ -460,7 +375,7 @@ class Fitter:
     def residual_of(self, pred, values):
         if pred is None:
             return {k: np.full(self.res.meas[k].shape, INVALID) for k in self.res.tests}
-        return self.res.of(pred, self._angles(values), self._ramp(values))
+        return self.res.of(pred, self._angles(values))
 
     def jacobian(self, x, pred0, h=2e-3):
         """Forward differences in unit coordinates.  Per-test coordinates (u0 of each test)

@@ -27,8 +27,8 @@ def _plots(diag, out: Path) -> dict:
     for k in res.tests:
         chans = res.channels[k]
         t = np.arange(len(res.meas[k])) / fs
-        yb = res.oriented(base.predictions, fb._angles(base.rung.values), fb._ramp(base.rung.values))[k]
-        yf = ff.res.oriented(final.predictions, ff._angles(final.rung.values), ff._ramp(final.rung.values))[k]
+        yb = res.oriented(base.predictions, fb._angles(base.rung.values))[k]
+        yf = ff.res.oriented(final.predictions, ff._angles(final.rung.values))[k]
         fig, axes = plt.subplots(len(chans), 2, figsize=(12, 1.4 * len(chans) + 1), sharex="col", squeeze=False)
         for i, c in enumerate(chans):
             m = res.meas[k][:, i] - res.meas[k][:, i].mean()

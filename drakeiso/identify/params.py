@@ -268,8 +268,9 @@ def set_path(obj, path: str, value):
 
 TEST_U0_PATH = "test.initial_displacement"
 RELEASE_RAMP_PATH = "release.ramp_s"
-"""Path of the diagnosis's release-ramp coordinate (drakeiso.diagnose.problem.release_ramp),
-a correction of the predictions, not a model field: :func:`apply_paths` leaves it out."""
+"""Path of the release-ramp coordinate T_r (s, one for all release tests): a property of the
+test, simulated as the jack's linear release (drakeiso.simulate.Excitation.release_ramp_s),
+not a model field: :func:`apply_paths` leaves it out."""
 ORIENTATION_PREFIX = "orientation."
 """Paths with this prefix are channel corrections of the diagnosis
 (drakeiso.diagnose.problem.ORIENTATION), not model fields: :func:`apply_paths` leaves them out."""

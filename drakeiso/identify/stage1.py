@@ -19,7 +19,7 @@ from drakeiso.diagram import MakeIsolatedBuildingDiagram, bearing_arm_m, bank_sp
 from drakeiso.errors import InputError
 from drakeiso.identify.base_motion import centre_of_mass_map
 from drakeiso.identify.core import Objective
-from drakeiso.identify.params import TEST_U0_PATH, apply_paths, load_spec
+from drakeiso.identify.params import RELEASE_RAMP_PATH, TEST_U0_PATH, apply_paths, load_spec
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
 from drakeiso.io.model_file import load_model_spec, model_from_spec
 from drakeiso.newmark import NewmarkConfig, newmark_supported
@@ -251,9 +251,14 @@ class DiagramProblem:
             exc = []
             for v in values_list:
                 u0 = {p.test: float(x) for p, x in zip(self.params, v) if p.path == TEST_U0_PATH}
+                ramp = [float(x) for p, x in zip(self.params, v) if p.path == RELEASE_RAMP_PATH]
                 for t in tests:
                     e = _excitation(t)
-                    exc.append(dc.replace(e, initial_displacement_m=u0[t.name]) if t.name in u0 else e)
+                    if t.name in u0:
+                        e = dc.replace(e, initial_displacement_m=u0[t.name])
+                    if ramp and e.kind == "release":
+                        e = dc.replace(e, release_ramp_s=ramp[0])
+                    exc.append(e)
             r.excitations = exc
             duration = max((self.n_fit[t.name] - 1) * t.dt_s for t in tests)
             res = r.run(duration, tests[0].dt_s, energy=False)
