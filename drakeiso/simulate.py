@@ -163,10 +163,32 @@ class ReleaseJack(LeafSystem):
         out.SetFromVector(P * frac)
 
 
+def SetReleaseJack(building: IsolatedBuilding, jack: ReleaseJack, context, ramp_s) -> None:
+    """Set ``jack`` (feeding ``building``'s ``applied_force``) in the root ``context``, whose
+    initial state is written, to release each copy over its ramp ``ramp_s`` (s, a scalar or
+    one per copy; 0: at once, no jack force): P = −M·a0 on a copy with a ramp, a0 the
+    generalized acceleration of the state without the jack, so that the state starts at rest."""
+    nv = building.layout.nv
+    T = np.broadcast_to(np.asarray(ramp_s, float), (building.layout.n_copies,))
+    if not np.all(np.isfinite(T) & (T >= 0)):
+        raise ValueError(f"release ramps must be finite and >= 0 s, got {T}")
+    jc = jack.GetMyMutableContextFromRoot(context)
+    jack.set_hold(jc, np.zeros(nv), np.zeros(nv))
+    if not np.any(T > 0):
+        return
+    Tv = T[np.arange(nv) // (nv // len(T))]
+    dg = building.diagram
+    a0 = dg.GetOutputPort("generalized_acceleration").Eval(dg.GetMyContextFromRoot(context))
+    M = building.plant.CalcMassMatrix(building.plant.GetMyContextFromRoot(context))
+    jack.set_hold(jc, np.where(Tv > 0, -M @ a0, 0.0), Tv)
+
+
 def release_ramps(building: IsolatedBuilding, excitations) -> np.ndarray:
     """T_r (s) of each copy's excitation (0 for all but ramped releases)."""
     T = np.array([ex.release_ramp_s if ex.kind == "release" else 0.0 for ex in excitations], float)
-    return T if len(T) == building.layout.n_copies else np.zeros(building.layout.n_copies)
+    if len(T) != building.layout.n_copies:
+        raise ValueError(f"{len(T)} excitations for {building.layout.n_copies} copies")
+    return T
 
 
 def set_initial_conditions(building: IsolatedBuilding, context, excitations):
@@ -398,19 +420,7 @@ class Runner:
                             integ.get_num_derivative_evaluations())
 
     def _hold_release(self, ctx) -> None:
-        """Set the jack (:class:`ReleaseJack`) of every copy with a ramped release to the
-        force that holds its initial state at rest, P = −M·a0 (a0 the generalized
-        acceleration the state has without the jack)."""
-        b, jc = self.building, self.jack.GetMyMutableContextFromRoot(ctx)
-        nv = b.layout.nv
-        T = release_ramps(b, self.excitations)
-        self.jack.set_hold(jc, np.zeros(nv), np.zeros(nv))
-        if not np.any(T > 0):
-            return
-        Tv = T[np.arange(nv) // (nv // len(T))]
-        a0 = self.sys.GetOutputPort("generalized_acceleration").Eval(self.sys.GetMyContextFromRoot(ctx))
-        M = b.plant.CalcMassMatrix(b.plant.GetMyContextFromRoot(ctx))
-        self.jack.set_hold(jc, np.where(Tv > 0, -M @ a0, 0.0), Tv)
+        SetReleaseJack(self.building, self.jack, ctx, release_ramps(self.building, self.excitations))
 
     def _knot_sampling(self, times) -> bool:
         """Fixed-step run whose output times all fall on integrator steps: the dense

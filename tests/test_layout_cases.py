@@ -561,3 +561,18 @@ def test_sweep_fills_in_the_sizes_of_a_case_finished_without_them(tmp_path):
     assert r["effect_sizes"] == pytest.approx(layouts.effect_sizes(case), rel=1e-12)
     assert r["effect_sizes"]["coulomb_friction"] > r["effect_sizes"]["torsion"]
     assert r["primary"] == "coulomb_friction" and r["principal_correct"] and r["secondary_found"]
+
+
+@pytest.mark.integration
+def test_opensees_layout_data_are_drakeiso_with_the_ramp_simulated():
+    """scripts/compare_sources.py on a flexible, eccentric frame3 case (one 3 s release):
+    OpenSees's data (20 ms ramp, anti-alias filter, no noise) and drakeiso's simulation of
+    the same truth at OpenSees's stick stiffness differ by less than half the noise power
+    the case is given when the ramp is simulated (measured 0.08 on two 6 s releases), and by
+    more than 20 noise powers with an instant release."""
+    pytest.importorskip("openseespy.opensees")
+    spec = importlib.util.spec_from_file_location("compare_sources", REPO / "scripts" / "compare_sources.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    res = mod.compare("frame3", ("superstructure_flexibility", "torsion"), 2011, n_tests=1, duration_s=3.0)
+    assert res["ramped"][0] < 0.5 and res["instant"][0] > 20, res

@@ -141,3 +141,35 @@ def test_a_release_ramp_must_be_a_duration():
         Excitation.release(0.1, (1.0, 0.0), ramp_s=-0.01)
     with pytest.raises(ValueError, match="release ramp"):
         Excitation.release(0.1, (1.0, 0.0), ramp_s=float("nan"))
+
+
+def test_a_plain_simulator_with_the_jack_gives_the_ramped_release(linear_block):
+    """docs/composition.md: the building diagram and a ReleaseJack in the user's own diagram,
+    run by a plain Simulator after SetReleaseState and SetReleaseJack, give the base
+    acceleration of the closed form (to 1e-6 of its peak at RK3 accuracy 1e-8)."""
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator
+    from pydrake.systems.framework import DiagramBuilder
+    from drakeiso.diagram import MakeIsolatedBuildingDiagram, SetReleaseState
+    from drakeiso.simulate import ReleaseJack, SetReleaseJack
+    b = MakeIsolatedBuildingDiagram(linear_block)
+    builder = DiagramBuilder()
+    house = builder.AddSystem(b.diagram)
+    jack = builder.AddSystem(ReleaseJack(b.layout.nv))
+    builder.Connect(jack.get_output_port(), house.GetInputPort("applied_force"))
+    builder.ExportInput(house.GetInputPort("ground_acceleration"), "ag")
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ApplySimulatorConfig(RK3, sim)
+    ctx = sim.get_mutable_context()
+    diagram.get_input_port(0).FixValue(ctx, np.zeros(3))
+    SetReleaseState(b, ctx, 0.1)
+    SetReleaseJack(b, jack, ctx, 0.02)
+    sim.Initialize()
+    hctx = house.GetMyContextFromRoot(ctx)
+    t = np.arange(0, 1.0 + 1e-12, 0.01)
+    got = []
+    for ti in t:
+        sim.AdvanceTo(ti)
+        got.append(house.GetOutputPort("sensor_accelerations").Eval(hctx)[0])
+    exact = _ramped_sdof_acceleration(t, 0.1, 0.02)
+    assert np.max(np.abs(np.array(got) - exact)) < 1e-6 * np.max(np.abs(exact))
