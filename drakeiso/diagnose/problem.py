@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drakeiso.identify.params import RELEASE_RAMP_PATH, IdentifyOptions, apply_paths  # noqa: F401 (apply_paths: drakeiso.diagnose.core, ladder)
+from drakeiso.identify.params import RELEASE_RAMP_PATH, IdentifyOptions, apply_paths  # noqa: F401 (RELEASE_RAMP_PATH, apply_paths: drakeiso.diagnose.core, ladder)
 from drakeiso.identify.stage1 import DiagramProblem
 from drakeiso.io.model_file import SensorSpec, model_from_spec
 from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
@@ -139,7 +139,6 @@ class Residuals:
         self.channels = {k: list(v) for k, v in channels.items()}
         self.shadowed = set(shadowed)
         self.meas, self.scale, self.sigma, self.guard = {}, {}, {}, {}
-        self.rate_hz = {t.name: t.sample_rate_hz for t in dataset.tests}
         for t in dataset.tests:
             self.guard[t.name] = int(math.ceil(RELEASE_GUARD_S * t.sample_rate_hz - 1e-9))
             y = t.accelerations_m_s2[:, [t.channel_names.index(c) for c in self.channels[t.name]]]
@@ -168,7 +167,7 @@ class Residuals:
         out = {}
         for k, p in pred.items():
             own, perp = self.split(k, p)
-            y = np.array(own, float)
+            y = out[k] = np.array(own, float)
             for key, phi in angles.items():
                 c, _, only = key.partition("@")
                 if only and k not in only.split(","):
@@ -176,7 +175,6 @@ class Residuals:
                 if c in self.channels[k]:
                     i = self.channels[k].index(c)
                     y[:, i] = math.cos(phi) * own[:, i] + (math.sin(phi) * perp[c] if c in perp else 0.0)
-            out[k] = y
         return out
 
     def of(self, pred: dict, angles: dict) -> dict:
