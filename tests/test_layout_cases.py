@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from drakeiso.diagnose.core import load_inputs
+from drakeiso.diagnose.ladder import Context, baseline
 from drakeiso.io.dataset import load_dataset
 from drakeiso.io.model_file import load_model, load_model_spec, model_from_spec, read_stiffness_csv
 from drakeiso.validation import layouts, synth
@@ -316,6 +317,14 @@ def _check_dataset(case, model_path, ds_path):
         assert t.sample_rate_hz == pytest.approx(case.rate_hz)
         assert t.time_s[0] == 0.0 and t.time_s[-1] == pytest.approx(case.duration_s)
         assert 0.9 * u <= t.initial_displacement_m <= 1.1 * u and t.initial_displacement_m != u
+        # the reading's stated tolerance holds the truth, and the baseline keeps u0 within it
+        tol = t.initial_displacement_tolerance_m
+        assert tol == pytest.approx(layouts.READING_TOLERANCE * t.initial_displacement_m, abs=1e-4)
+        assert abs(u - t.initial_displacement_m) < tol
+    u0 = {p.test: p for p in baseline(spec, Context.of(spec, ds, model_path)).params if p.test}
+    for t in ds.tests:
+        assert u0[t.name].lower == pytest.approx(t.initial_displacement_m - t.initial_displacement_tolerance_m)
+        assert u0[t.name].upper == pytest.approx(t.initial_displacement_m + t.initial_displacement_tolerance_m)
     off = info["offset_m_s2"]
     assert set(off) == set(names) and all(0.01 <= abs(v) <= 0.03 for v in off.values())
     assert len({np.sign(v) for v in off.values()}) == 2

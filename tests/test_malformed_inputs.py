@@ -281,6 +281,12 @@ CASES = [
      [D, "tests[0].initial_displacement"]),
     ("dataset_u0_huge", d_edit("initial_displacement: 0.1", "initial_displacement: 1.0e6"), IDENT,
      [D, "tests[0].initial_displacement"]),
+    ("dataset_u0_tolerance_negative", d_edit("initial_displacement: 0.1",
+                                             "initial_displacement: 0.1\n  initial_displacement_tolerance: -0.01"),
+     IDENT, [D, "tests[0].initial_displacement_tolerance", "> 0"]),
+    ("dataset_u0_tolerance_above_reading", d_edit("initial_displacement: 0.1",
+                                                  "initial_displacement: 0.1\n  initial_displacement_tolerance: 0.2"),
+     IDENT, [D, "tests[0].initial_displacement_tolerance", "below the reading"]),
     ("dataset_file_is_directory", lambda r: (r / "d" / "dataset" / "t1.csv").unlink()
      or (r / "d" / "dataset" / "t1.csv").mkdir(), IDENT, [D, "tests[0].file", "is a directory"]),
     ("dataset_csv_missing", lambda r: (r / "d" / "dataset" / "t1.csv").unlink(), IDENT, [D, "tests[0].file"]),

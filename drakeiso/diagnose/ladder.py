@@ -181,13 +181,26 @@ class Context:
         return ctx
 
 
+U0_RANGE = (0.5, 1.6)
+"""Bounds of a release amplitude without a stated tolerance, × the test's reading."""
+
+
 def _u0_params(ctx):
+    """One release amplitude u0 (m) per release test, starting at the reading u_r: within
+    u_r ± the reading's tolerance where the dataset states one
+    (``initial_displacement_tolerance``), else over :data:`U0_RANGE` × u_r.  The tolerance
+    is the one datum that tells a trilinear branch from a bilinear release at a smaller
+    amplitude (Extension ``trilinear_hysteresis``, docs/diagnosis.md)."""
     out = []
     for t in ctx.tests:
         if t.kind != "release":
             continue
         u = t.initial_displacement_m or 0.1
-        out.append(P(f"u0[{t.name}]", TEST_U0_PATH, 0.5 * u, 1.6 * u, u, test=t.name))
+        lo, hi = U0_RANGE[0] * u, U0_RANGE[1] * u
+        tol = getattr(t, "initial_displacement_tolerance_m", None)
+        if tol and t.initial_displacement_m:
+            lo, hi = max(lo, u - tol), min(hi, u + tol)
+        out.append(P(f"u0[{t.name}]", TEST_U0_PATH, lo, hi, u, test=t.name))
     return out
 
 

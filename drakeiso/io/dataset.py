@@ -9,6 +9,7 @@ Manifest (README.md, "Dataset")::
         file: tests/test5.csv      # relative to this manifest
         direction: [1.0, 0.0]      # release: plan direction of the imposed displacement
         initial_displacement: 0.11 # release: nominal value, m (a starting guess)
+        initial_displacement_tolerance: 0.005  # release, optional: the reading's accuracy, ± m
         release_time_s: 1.0        # release, optional: time of the release in the CSV, s
       - name: eq1
         kind: ground_motion
@@ -68,6 +69,11 @@ class TestSpec:
             displacement (any non-zero length; normalised on load).
         initial_displacement: release only, optional: nominal imposed displacement, m
             (a starting guess for identification, not the truth).
+        initial_displacement_tolerance: release only, optional: the accuracy of that reading,
+            ± m (the jack's or transducer's).  The diagnosis keeps each test's release
+            amplitude within it (drakeiso.diagnose.ladder); without it the amplitude may move
+            over [0.5, 1.6]× the reading.  It needs ``initial_displacement`` and must be
+            > 0 and smaller than it.
         release_time_s: release only, optional (default 0): time of the release in the
             CSV's time column, s.  The record before it (the hold at u0) is dropped on load
             and the time shifted, so that t = 0 is the release (the first sample is the
@@ -84,6 +90,7 @@ class TestSpec:
     file: str = ""
     direction: Optional[list[float]] = None
     initial_displacement: Optional[float] = None
+    initial_displacement_tolerance: Optional[float] = None
     release_time_s: Optional[float] = None
     ground_channels: dict[str, str] = field(default_factory=dict)
 
@@ -116,6 +123,7 @@ class TestData:
         accelerations_m_s2: measured accelerations, m/s², shape (n, n_channels).
         direction: release: unit plan direction (2,) of the imposed displacement; else None.
         initial_displacement_m: release: nominal imposed displacement, m, or None.
+        initial_displacement_tolerance_m: release: the accuracy of that reading, ± m, or None.
         ground_m_s2: ground acceleration, m/s², shape (n, 3) for x, y, z (zeros where a
             component is not measured), or None when the test has no ground channels.
         ground_channels: axis → CSV column the ground components came from (used again when
@@ -139,6 +147,7 @@ class TestData:
     accelerations_m_s2: np.ndarray
     direction: Optional[np.ndarray] = None
     initial_displacement_m: Optional[float] = None
+    initial_displacement_tolerance_m: Optional[float] = None
     ground_m_s2: Optional[np.ndarray] = None
     ground_channels: dict[str, str] = field(default_factory=dict)
     source: str = ""
@@ -298,7 +307,7 @@ def _check_spec(path: Path, where: str, spec: TestSpec) -> None:
     if spec.kind == "release":
         _check_release(path, where, spec)
     else:
-        for name in ("direction", "initial_displacement", "release_time_s"):
+        for name in ("direction", "initial_displacement", "initial_displacement_tolerance", "release_time_s"):
             if getattr(spec, name) is not None:
                 raise InputError(path, f"{where}.{name}",
                                  f"only for release tests, not {spec.kind}")
@@ -330,6 +339,14 @@ def _check_release(path: Path, where: str, spec: TestSpec) -> None:
     if x0 is not None and abs(x0) > MAX_RELEASE_M:
         raise InputError(path, f"{where}.initial_displacement",
                          f"{x0:g} m is implausibly large (at most {MAX_RELEASE_M:g} m)")
+    tol = spec.initial_displacement_tolerance
+    if tol is not None:
+        if x0 is None:
+            raise InputError(path, f"{where}.initial_displacement_tolerance",
+                             "needs the reading it qualifies (initial_displacement)")
+        if not (np.isfinite(tol) and 0 < tol < abs(x0)):
+            raise InputError(path, f"{where}.initial_displacement_tolerance",
+                             f"must be > 0 m and below the reading {abs(x0):g} m, got {tol}")
     tr = spec.release_time_s
     if tr is not None and not (np.isfinite(tr) and tr >= 0):
         raise InputError(path, f"{where}.release_time_s", f"must be a finite time >= 0 s, got {tr}")
@@ -384,6 +401,7 @@ def _load_test(manifest_path: Path, index: int, spec: TestSpec,
         name=spec.name, kind=spec.kind, time_s=data[:, 0], channel_names=channels,
         accelerations_m_s2=data[:, [index_of[c] for c in channels]],
         direction=direction, initial_displacement_m=spec.initial_displacement,
+        initial_displacement_tolerance_m=spec.initial_displacement_tolerance,
         ground_m_s2=ground, ground_channels=dict(spec.ground_channels), source=str(csv_path),
         release_time_s=release_time_s, pre_release_m_s2=pre_release)
 
@@ -562,6 +580,8 @@ def _spec_dict(test: TestData, file: str) -> dict:
         entry["direction"] = [float(v) for v in test.direction]
     if test.initial_displacement_m is not None:
         entry["initial_displacement"] = float(test.initial_displacement_m)
+    if test.initial_displacement_tolerance_m is not None:
+        entry["initial_displacement_tolerance"] = float(test.initial_displacement_tolerance_m)
     if test.release_time_s:
         entry["release_time_s"] = float(test.release_time_s)
     ground_columns = _ground_column_names(test)

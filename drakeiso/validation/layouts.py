@@ -33,7 +33,8 @@ superstructure's λk, λc and the plan exactly.  Truth of the FPS block: R drawn
 
 Release amplitudes along x (direction (1, 0)): u0 ∈ [0.6, 1.4]·0.1 m on rubber layouts,
 [0.6, 1.4]·0.22·R on the FPS block, largest first (as synth); the dataset's documented u0 of
-each test is the truth × (1 ± U(0, 0.1)), the operator's reading.
+each test is the truth × (1 ± U(0, 0.1)), the operator's reading, stated with a tolerance of
+:data:`READING_TOLERANCE` × the reading (``initial_displacement_tolerance``).
 
 Hidden effects (``effects``: the first is the primary, any others secondary; names of
 drakeiso.diagnose.ladder.EFFECTS), as they appear to a documented per-bearing model
@@ -513,6 +514,10 @@ RELEASE_RAMP_S = 0.02
 """Release ramp of the OpenSees data (the jack force removed linearly over it), s."""
 HOLD_S = 1.0
 """Hold before the release of the OpenSees data, s (dropped on load)."""
+READING_TOLERANCE = 0.12
+"""The operator's stated accuracy of a u0 reading, × the reading: the readings are the truth
+× (1 ± U(0, 0.1)), so the truth lies within ±0.1/0.9 = ±11.1 % of the reading, and
+``initial_displacement_tolerance`` is written as 12 % of it."""
 QUIET_COSINE = 0.3
 """A horizontal channel is quiet (transverse) when |cos| of its angle to the release < this."""
 
@@ -564,7 +569,8 @@ def write_layout_case(case: HiddenCase, out_dir, source: str = "drake"):
     min(:data:`ANTIALIAS_HZ`, 0.4·rate), the same offsets, noise ``case.noise`` with the
     transverse channels (:func:`quiet_channels`) at the others' median RMS; a turned sensor
     is written turned in the truth), its u0 then replaced by the operator's readings
-    (truth × (1 ± U(0, 0.1))).  A law OpenSees's generator does not model (FPS, μ(v))
+    (truth × (1 ± U(0, 0.1))).  Either way every reading gets its tolerance
+    (:data:`READING_TOLERANCE`).  A law OpenSees's generator does not model (FPS, μ(v))
     raises NotImplementedError before anything is simulated."""
     from drakeiso.io.atomic import atomic_write_json, atomic_write_text
     from drakeiso.io.dataset import Dataset, load_dataset, write_dataset
@@ -584,6 +590,7 @@ def write_layout_case(case: HiddenCase, out_dir, source: str = "drake"):
                 y[:, q] += floor * rng.standard_normal((len(y), int(q.sum())))
             t.accelerations_m_s2 = y + np.array([offsets[c] for c in t.channel_names])
         write_dataset(ds_path, Dataset(ds.name, ds.tests))
+        manifest = yaml.safe_load(Path(ds_path).read_text())
     elif source == "opensees":
         from drakeiso.io.model_file import model_from_spec
         from drakeiso.validation.opensees_data import check_supported, make_opensees_release_dataset
@@ -604,10 +611,12 @@ def write_layout_case(case: HiddenCase, out_dir, source: str = "drake"):
         manifest = yaml.safe_load(Path(ds_path).read_text())
         for entry, u in zip(manifest["tests"], case.u0_m):
             entry["initial_displacement"] = round(float(u * rng.uniform(0.9, 1.1)), 4)
-        atomic_write_text(ds_path, yaml.safe_dump(manifest, sort_keys=False, default_flow_style=None))
     else:
         raise ValueError(f"unknown source {source!r} (drake, opensees)")
-    readings = [t.get("initial_displacement") for t in yaml.safe_load(Path(ds_path).read_text())["tests"]]
+    for entry in manifest["tests"]:
+        entry["initial_displacement_tolerance"] = round(READING_TOLERANCE * entry["initial_displacement"], 4)
+    atomic_write_text(ds_path, yaml.safe_dump(manifest, sort_keys=False, default_flow_style=None))
+    readings = [t.get("initial_displacement") for t in manifest["tests"]]
     atomic_write_json(out / "case.json", {
         "building": case.building, "effects": list(case.effects), "seed": case.seed, "source": source,
         "truth_params": case.truth_params, "u0_m": case.u0_m, "u0_documented_m": readings,
