@@ -14,7 +14,8 @@ Prints per-effect rates and writes OUT/summary.json.
 Layout mode (``--layout``): buildings documented bearing by bearing under real-data
 conditions (drakeiso.validation.layouts: every rubber bearing's documented values off by
 ``--nominal`` lo,hi per bearing and quantity, DC offsets of 0.01–0.03 m/s² on every channel,
-a noise floor on the transverse ones, the operator's u0 readings; OpenSees data with a hold,
+a noise floor on the transverse ones, the operator's u0 readings with their stated ±12 %
+tolerance; OpenSees data with a hold,
 a release ramp and an 80 Hz anti-alias filter), diagnosed from the documented, calibrated
 baseline (``DiagnoseOptions()`` but ``max_rounds``, ``--rounds``, default 3, so that a second
 effect can be found):
@@ -42,7 +43,7 @@ refuses (exit 2, one line) a finished case run under other ``--tests``, ``--dura
 ``--rate``, ``--nominal`` or ``--rounds``; a worker process that dies ends the sweep with a
 one-line error (exit 1), and the same command resumes it, a case cut off mid-way from the
 fits it had finished (OUT/layout/<source>/<case>/<seed>.checkpoint, removed with the case's
-result written).  ``--summarize`` runs nothing and
+result written); the diagnosis's progress goes to ``<seed>.log`` beside it.  ``--summarize`` runs nothing and
 summarizes the cases already finished.  A finished case without ``effect_sizes`` gets them
 (and its scores again, from its stored findings) before the summary.
 """
@@ -207,6 +208,21 @@ def score(effects, findings, final_excess, outcome, sizes=None) -> dict:
             "unexplained_reported": outcome == "unexplained"}
 
 
+def _case_log(checkpoint):
+    """The diagnosis's progress lines, time-stamped, appended to ``<seed>.log`` beside the
+    case's checkpoint folder and result (None without a checkpoint): a long case can be
+    followed while it runs, and its log stays when the checkpoint is removed."""
+    if checkpoint is None:
+        return None
+    path = Path(checkpoint).with_suffix(".log")
+
+    def log(line, *_, **__):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("a") as f:
+            f.write(f"{time.strftime('%H:%M:%S')} {line}\n")
+    return log
+
+
 def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, rounds, checkpoint=None):
     global _LOADED
     if _LOADED is None:
@@ -228,7 +244,8 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
                 model, data = write_layout_case(case, Path(tmp), source)
             except NotImplementedError as e:
                 return {**head, "not_generated": str(e), "wall_time_s": time.time() - t0, "code": _LOADED}
-            diag = Diagnoser(DiagnoseOptions(max_rounds=rounds), log=None, checkpoint_dir=checkpoint).fit(model, data)
+            diag = Diagnoser(DiagnoseOptions(max_rounds=rounds), log=_case_log(checkpoint),
+                             checkpoint_dir=checkpoint).fit(model, data)
         excess = float(diag.final["excess_over_noise"])
         sizes = effect_sizes(case)
         return {**head, **score(effects, diag.findings, excess, diag.outcome, sizes),

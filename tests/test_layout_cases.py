@@ -514,6 +514,8 @@ def test_sweep_case_resumes_from_its_checkpoint(tmp_path, monkeypatch):
     first = sweep.run_layout_one(*args, checkpoint=ckpt)
     assert "error" not in first, first.get("trace")
     assert any(ckpt.glob("*.pkl"))
+    log = (tmp_path / "2000.log").read_text().splitlines()  # the progress, beside the checkpoint
+    assert any("baseline:" in line for line in log) and any("final:" in line for line in log)
     from drakeiso.diagnose import problem
 
     def refit(*a, **k):
