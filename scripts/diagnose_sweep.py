@@ -253,6 +253,7 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
                 "findings": [{"effect": _label(f), "round": f.round, "gain": f.gain, "z": f.z,
                               "accepted": f.accepted, "params": f.params} for f in diag.findings],
                 "baseline_params": diag.baseline["params"], "final_params": diag.final["params"],
+                "final_at_bounds": diag.final.get("at_bounds", []),
                 "baseline_nrmse": diag.baseline["nrmse"], "final_nrmse": diag.final["nrmse"],
                 "baseline_excess_over_noise": diag.baseline["excess_over_noise"],
                 "final_excess_over_noise": excess, "wall_time_s": time.time() - t0, "code": _LOADED}

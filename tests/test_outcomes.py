@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from drakeiso.diagnose.core import Diagnosis, Finding
-from drakeiso.diagnose.outcome import UNEXPLAINED_RATIO, answer, residual_outcome
+from drakeiso.diagnose.outcome import UNEXPLAINED_RATIO, answer, at_bounds, residual_outcome
+from drakeiso.identify.params import Parameter
 from drakeiso.diagnose.problem import noise_sigma
 from drakeiso.diagnose.report import write_report
 
@@ -170,3 +171,29 @@ def test_diagnosis_reports_a_residual_no_model_explains(tmp_path):
     assert res["time"]["intervals_s"][0][0] == 0.0 and res["time"]["intervals_s"][0][1] <= 1.0 + 1e-9
     first = (tmp_path / "out" / "report.md").read_text().splitlines()[2]
     assert len(_sentences(first)) == 2 and "F2x" in first and "unexplained" in first
+
+
+def test_values_held_at_a_bound_are_reported_and_read_as_a_release_amplitude(tmp_path):
+    """at_bounds flags a coordinate within 0.1 % of its range of a bound (linear, and in log
+    value for a log coordinate) and no other; report.md lists it under the final model and, for
+    a release amplitude, reads it as the data asking for another amplitude than the one read."""
+    reading, tol = 0.1257, 0.12 * 0.1257
+    u0 = Parameter("u0[release1]", "test.initial_displacement", reading - tol, reading + tol, False, "release1", reading)
+    k = Parameter("k0_scale", "*k0", 0.5, 2.0, True, None, 1.0)
+    c = Parameter("c_scale", "*c", 0.5, 2.0, True, None, 1.0)
+    inside = reading - tol + 2e-3 * 2 * tol  # 0.2 % of the range above the lower bound: not held
+    assert at_bounds([u0, k, c], [reading - tol, 2.0 * 0.9995, 1.0]) == [
+        {"name": "u0[release1]", "side": "lower", "value": reading - tol, "bound": reading - tol},
+        {"name": "k0_scale", "side": "upper", "value": 2.0 * 0.9995, "bound": 2.0}]  # log: 7e-4 of ln 4
+    assert at_bounds([u0, k], [inside, 2.0 * 0.998]) == []  # log: 1.4e-3 of ln 4
+    sigma = np.array([0.02, 0.02, 0.02])
+    d = _diag(_noise(3, 2000, sigma), sigma)
+    d.final["at_bounds"] = at_bounds([u0], [reading - tol])
+    d.final["param_units"] = {"u0[release1]": "m"}
+    write_report(d, tmp_path, plots=False)
+    rep = (tmp_path / "report.md").read_text()
+    assert f"u0[release1] = {reading - tol:.5g} m (lower bound)" in rep
+    assert "reading's tolerance" in rep and "trilinear branch" in rep
+    assert json.loads((tmp_path / "diagnosis.json").read_text())["final"]["at_bounds"][0]["side"] == "lower"
+    write_report(_diag(_noise(3, 2000, sigma), sigma), tmp_path / "none", plots=False)
+    assert "Held at a bound" not in (tmp_path / "none" / "report.md").read_text()

@@ -49,7 +49,8 @@ The outcome (drakeiso.diagnose.outcome) is read from the final model's residual 
 alter the selection: ``unexplained`` when its power exceeds 3× the noise power overall or on
 any channel (with where in time and frequency it sits and which channels carry it), else
 ``finding`` or ``none``; ``final.explained`` and ``final.excess_over_noise`` (residual power
-/ noise power, -) in ``diagnosis.json``.
+/ noise power, -) in ``diagnosis.json``, and ``at_bounds`` of each fit: its values held at a
+bound of their range (drakeiso.diagnose.outcome.at_bounds).
 """
 from __future__ import annotations
 
@@ -387,12 +388,15 @@ class Diagnoser:
         return ", ".join(parts)
 
     def _summary(self, fitter, fit, ho=None):
-        params = {}
+        params, deg = {}, {p.name for p in fit.rung.params if p.path.startswith(ORIENTATION)}
         for p, v in zip(fit.rung.params, fit.rung.values):
             params[p.name] = math.degrees(v) if p.path.startswith(ORIENTATION) else float(v)
         return {"model": self._describe(fit.rung), "effects": list(fit.rung.effects), "nrmse": fit.nrmse,
                 "held_out_nrmse": _nrmse(ho) if ho is not None else None,
                 "params": params, "param_units": {p.name: _unit(p) for p in fit.rung.params},
+                "at_bounds": [h | ({"value": math.degrees(h["value"]), "bound": math.degrees(h["bound"])}
+                                   if h["name"] in deg else {})
+                              for h in _outcome.at_bounds(fit.rung.params, fit.rung.values)],
                 "channel_nrmse": fitter.res.channel_nrmse(fit.residuals)}
 
     # -- the estimator --------------------------------------------------------------------

@@ -33,6 +33,8 @@ threshold, or all channels when none is):
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.signal
 
@@ -41,6 +43,10 @@ UNEXPLAINED_RATIO = 3.0
 
 BAND_SHARE = 0.5
 """Share of the residual's excess spectral power (-) that the reported band holds."""
+
+AT_BOUND_FRACTION = 1e-3
+"""A fitted coordinate within this fraction of its range (of log value for a log coordinate)
+of a bound is reported held at that bound (-)."""
 
 
 def residual_outcome(r: dict, sigma: dict, channels: dict, fs_hz: float, block_s: float = 1.0,
@@ -244,6 +250,37 @@ def answer(diag) -> str:
                   f"power overall (unexplained above {res.get('threshold', UNEXPLAINED_RATIO):.0f}×)"
                   + ("; " + where(res) if res else "") + ".")
     return first + " " + second
+
+
+def at_bounds(params, values, frac: float = AT_BOUND_FRACTION) -> list:
+    """The fitted coordinates held at a bound of their range: ``params`` (objects with name,
+    lower, upper, log) and their ``values`` (natural units).  A value held there is one the
+    data would push further than the fit allows: a release amplitude at the edge of its
+    reading's tolerance (``initial_displacement_tolerance``) says the data want another
+    amplitude than the one read.  Returns [{name, side ("lower" or "upper"), value, bound}]."""
+    out = []
+    for p, v in zip(params, values):
+        f = (math.log(v) if v > 0 else -math.inf) if p.log else float(v)
+        lo, hi = (math.log(p.lower), math.log(p.upper)) if p.log else (p.lower, p.upper)
+        tol = frac * (hi - lo)
+        for side, b, near in (("lower", p.lower, f <= lo + tol), ("upper", p.upper, f >= hi - tol)):
+            if near:
+                out.append({"name": p.name, "side": side, "value": float(v), "bound": float(b)})
+    return out
+
+
+def describe_bounds(held: list, units: dict) -> str:
+    """One paragraph on the values ``held`` at a bound (:func:`at_bounds`), '' if none."""
+    if not held:
+        return ""
+    items = [f"{h['name']} = {h['value']:.5g} {units.get(h['name'], '')} ({h['side']} bound)".replace(" -", "")
+             for h in held]
+    text = (f"Held at a bound of its range: {_join(items)}. The data push "
+            + ("this value" if len(held) == 1 else "these values") + " beyond what the fit allows.")
+    if any(h["name"].startswith("u0[") for h in held):
+        text += (" A release amplitude held at the edge of its reading's tolerance is what a trilinear branch "
+                 "at the release (it reads as a smaller release) or a misread displacement gives.")
+    return text
 
 
 def _join(items: list) -> str:

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drakeiso.diagnose import outcome as _outcome
 from drakeiso.io.atomic import atomic_path, atomic_write_json, atomic_write_text
 
 
@@ -127,7 +128,10 @@ def write_report(diag, out_dir, title: str = "", plots: bool = True) -> Path:
           + (f" (held out {b['held_out_nrmse']:.4f})" if b.get("held_out_nrmse") is not None else "") + ".",
           f"Final: {f['model']} — NRMSE {f['nrmse']:.4f}"
           + (f" (held out {f['held_out_nrmse']:.4f})" if f.get("held_out_nrmse") is not None else "") + ".",
-          "", f"{diag.simulations} simulations (Drake diagram, batched), {diag.wall_time_s:.0f} s.", ""]
+          ""]
+    held = _outcome.describe_bounds(f.get("at_bounds", []), f.get("param_units", {}))
+    L += [held, ""] if held else []
+    L += [f"{diag.simulations} simulations (Drake diagram, batched), {diag.wall_time_s:.0f} s.", ""]
     if res:
         L += ["Residual power over noise power (noise: MAD of each channel's second differences; "
               f"unexplained above {res['threshold']:.0f}×):", "",
