@@ -167,7 +167,8 @@ def test_trilinear_layout_keeps_k2_over_k1_bearing_by_bearing(layout_trilinear):
 def test_trilinear_starts_keep_the_release_force(layout_trilinear):
     """Each adjusted trilinear start has the bilinear start's restoring force at the release
     (Iwan backbones written here: BHM k1·u + (k0 − k1)·u_y, THM k2·u + (k1 − k2)·u_B +
-    (k0 − k1)·u_y past u_B) in every rubber bearing, and is paired with the plain start."""
+    (k0 − k1)·u_y past u_B) in every rubber bearing, and is paired with the plain start; an
+    amplitude that the reading's tolerance stops short is at its bound, with less force."""
     from drakeiso.diagnose.ladder import EXTENSIONS
     from drakeiso.identify.params import TEST_U0_PATH, apply_paths
 
@@ -176,7 +177,7 @@ def test_trilinear_starts_keep_the_release_force(layout_trilinear):
     assert len(starts) == 6
     names = [p.name for p in rt.params]
     u0 = [i for i, p in enumerate(rt.params) if p.path == TEST_U0_PATH]
-    moved = 0
+    moved = clipped = 0
     for plain, adj in zip(starts[::2], starts[1::2]):
         others = [i for i in range(len(names)) if i not in u0]
         assert np.array_equal(plain[others], adj[others])
@@ -190,12 +191,16 @@ def test_trilinear_starts_keep_the_release_force(layout_trilinear):
                 if ub <= h.u_B_m:
                     assert ua == ub
                     continue
-                moved += 1
                 f_bhm = h.k1_N_per_m * ub + (h.k0_N_per_m - h.k1_N_per_m) * h.u_y_m
                 f_thm = (h.k2_N_per_m * ua + (h.k1_N_per_m - h.k2_N_per_m) * h.u_B_m
                          + (h.k0_N_per_m - h.k1_N_per_m) * h.u_y_m)
-                assert f_thm == pytest.approx(f_bhm, rel=1e-6)
-    assert moved > 0
+                if ua == rt.params[i].upper:
+                    clipped += 1
+                    assert f_thm < f_bhm
+                else:
+                    moved += 1
+                    assert f_thm == pytest.approx(f_bhm, rel=1e-6)
+    assert moved > 0 and clipped > 0
 
 
 @pytest.mark.integration

@@ -996,7 +996,9 @@ def _keep_release_force(rung, names, v):
     match the softer large-amplitude force (a frame3 layout with u_B = 0.060 m, ρ = 0.70:
     u0 fitted 0.096 and 0.092 m for the true 0.109 and 0.101 m), and from there every
     trilinear start with the bilinear amplitudes is worse than the bilinear optimum, so
-    Levenberg–Marquardt returns to it (u_B at the amplitude: the branch idle).
+    Levenberg–Marquardt returns to it (u_B at the amplitude: the branch idle).  Each u0 stays
+    within its bounds (the reading's ``initial_displacement_tolerance`` where stated): a
+    reading that does not allow the larger amplitude stops the start at its edge.
     ρ: the mean of the ``k2_ratio`` coordinates, else k2/k1 or (f2/f1)² of a lumped device
     (None when neither is a coordinate, or no amplitude exceeds u_B)."""
     val = dict(zip(names, v))
