@@ -164,6 +164,31 @@ def test_trilinear_layout_keeps_k2_over_k1_bearing_by_bearing(layout_trilinear):
     assert np.allclose([h.k2_N_per_m / h.k1_N_per_m for h in hs], 0.6 * K2_START_RATIO, rtol=1e-12)
 
 
+def test_a_start_the_model_refuses_does_not_set_the_step(layout_trilinear):
+    """_rung_step of a flexible trilinear rung from two starts, one valid and one whose u_B is
+    below u_y (a model refuses it: InputError): the step is the valid start's alone, and no
+    error escapes (the fit rejects the refused start unsimulated)."""
+    from drakeiso.diagnose.core import _rung_step
+    from drakeiso.diagnose.ladder import EXTENSIONS
+    from drakeiso.errors import InputError
+    from drakeiso.identify.params import apply_paths
+    from drakeiso.io.model_file import model_from_spec
+
+    ctx, rung, _ = layout_trilinear
+    flex = EXTENSIONS["superstructure_flexibility"].extend(rung, ctx)
+    rt = EXTENSIONS["trilinear_hysteresis"].extend(flex, ctx)
+    names = [p.name for p in rt.params]
+    bad = rt.values.copy()
+    i = names.index("u_B")
+    bad[i] = rt.params[i].lower
+    bad[names.index("u_y_scale")] = rt.params[names.index("u_y_scale")].upper
+    with pytest.raises(InputError, match="u_B"):
+        model_from_spec(apply_paths(rt.spec, rt.params, bad), ctx.model_path)
+    h = _rung_step(rt, ctx.model_path, 0.005, [rt.values])
+    assert 0 < h <= 0.005
+    assert _rung_step(rt, ctx.model_path, 0.005, [bad, rt.values]) == h
+
+
 def test_trilinear_starts_keep_the_release_force(layout_trilinear):
     """Each adjusted trilinear start has the bilinear start's restoring force at the release
     (Iwan backbones written here: BHM k1·u + (k0 − k1)·u_y, THM k2·u + (k1 − k2)·u_B +

@@ -75,6 +75,7 @@ from drakeiso.io.atomic import atomic_write_bytes
 from drakeiso.io.dataset import check_uniform_sampling, load_dataset
 from drakeiso.io.model_file import load_model_spec, model_from_spec
 from drakeiso.modal import rk3_stable_step_s, state_eigenvalues
+from drakeiso.optimize import NUMERICAL_FAILURES
 
 
 @dc.dataclass
@@ -209,7 +210,8 @@ def _rung_step(rung, model_path, step_s, starts=None):
     (drakeiso.bearings.registry.fastest_mode_rad_s: the FPS normal / stick / rocking modes, the
     TFP elastic branch), for FPS at the smallest R of the bounds.
     Candidates the fit later moves beyond the limit are rejected unsimulated
-    (Fitter.predict_units)."""
+    (Fitter.predict_units), and so are starts the model refuses (a trilinear u_B below the
+    u_y of another start's calibration): they do not set the step."""
     spec = rung.spec
     has_fps = registry.has_fast_modes(spec.isolation.bearings)
     if spec.superstructure.model != "flexible" and not has_fps:
@@ -224,7 +226,10 @@ def _rung_step(rung, model_path, step_s, starts=None):
         h = min(h, 1.5 / registry.fastest_mode_rad_s(model_from_spec(s, Path(model_path))))
     if spec.superstructure.model == "flexible":
         for v in (starts if starts is not None else [rung.values]):
-            m = model_from_spec(apply_paths(spec, rung.params, v), Path(model_path))
+            try:
+                m = model_from_spec(apply_paths(spec, rung.params, v), Path(model_path))
+            except NUMERICAL_FAILURES:  # the model refuses this start (InputError)
+                continue
             h = min(h, STEP_MARGIN * rk3_stable_step_s(state_eigenvalues(m)))
     return h
 
