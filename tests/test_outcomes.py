@@ -186,6 +186,8 @@ def test_values_held_at_a_bound_are_reported_and_read_as_a_release_amplitude(tmp
         {"name": "u0[release1]", "side": "lower", "value": reading - tol, "bound": reading - tol},
         {"name": "k0_scale", "side": "upper", "value": 2.0 * 0.9995, "bound": 2.0}]  # log: 7e-4 of ln 4
     assert at_bounds([u0, k], [inside, 2.0 * 0.998]) == []  # log: 1.4e-3 of ln 4
+    ramp = Parameter("release_ramp_s", "release_ramp", 0.0, 0.1, False, None, 0.02)
+    assert at_bounds([ramp], [3e-5]) == []  # an instant release: a physical limit, not the fit's
     sigma = np.array([0.02, 0.02, 0.02])
     d = _diag(_noise(3, 2000, sigma), sigma)
     d.final["at_bounds"] = at_bounds([u0], [reading - tol])

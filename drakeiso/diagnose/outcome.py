@@ -257,14 +257,16 @@ def at_bounds(params, values, frac: float = AT_BOUND_FRACTION) -> list:
     lower, upper, log) and their ``values`` (natural units).  A value held there is one the
     data would push further than the fit allows: a release amplitude at the edge of its
     reading's tolerance (``initial_displacement_tolerance``) says the data want another
-    amplitude than the one read.  Returns [{name, side ("lower" or "upper"), value, bound}]."""
+    amplitude than the one read.  A bound at zero (an instant release, no friction) is a limit
+    of the physics, not of the fit, and is not listed.  Returns [{name, side ("lower" or
+    "upper"), value, bound}]."""
     out = []
     for p, v in zip(params, values):
         f = (math.log(v) if v > 0 else -math.inf) if p.log else float(v)
         lo, hi = (math.log(p.lower), math.log(p.upper)) if p.log else (p.lower, p.upper)
         tol = frac * (hi - lo)
         for side, b, near in (("lower", p.lower, f <= lo + tol), ("upper", p.upper, f >= hi - tol)):
-            if near:
+            if near and b != 0.0:
                 out.append({"name": p.name, "side": side, "value": float(v), "bound": float(b)})
     return out
 
