@@ -190,11 +190,13 @@ def test_values_held_at_a_bound_are_reported_and_read_as_a_release_amplitude(tmp
     assert at_bounds([ramp], [3e-5]) == []  # an instant release: a physical limit, not the fit's
     sigma = np.array([0.02, 0.02, 0.02])
     d = _diag(_noise(3, 2000, sigma), sigma)
-    d.final["at_bounds"] = at_bounds([u0], [reading - tol])
-    d.final["param_units"] = {"u0[release1]": "m"}
+    shift = Parameter("k0_centre_y", "~k0_y", -0.4, 0.4, False, None, 0.0)
+    d.final["at_bounds"] = at_bounds([u0, shift, k], [reading - tol, -0.4, 2.0])
+    d.final["param_units"] = {"u0[release1]": "m", "k0_centre_y": "m", "k0_scale": "-"}
     write_report(d, tmp_path, plots=False)
     rep = (tmp_path / "report.md").read_text()
     assert f"u0[release1] = {reading - tol:.5g} m (lower bound)" in rep
+    assert "k0_centre_y = -0.4 m (lower bound)" in rep and "k0_scale = 2 (upper bound)" in rep
     assert "reading's tolerance" in rep and "trilinear branch" in rep
     assert json.loads((tmp_path / "diagnosis.json").read_text())["final"]["at_bounds"][0]["side"] == "lower"
     write_report(_diag(_noise(3, 2000, sigma), sigma), tmp_path / "none", plots=False)

@@ -275,8 +275,8 @@ def describe_bounds(held: list, units: dict) -> str:
     """One paragraph on the values ``held`` at a bound (:func:`at_bounds`), '' if none."""
     if not held:
         return ""
-    items = [f"{h['name']} = {h['value']:.5g} {units.get(h['name'], '')} ({h['side']} bound)".replace(" -", "")
-             for h in held]
+    unit = {k: "" if u in ("", "-") else " " + u for k, u in units.items()}
+    items = [f"{h['name']} = {h['value']:.5g}{unit.get(h['name'], '')} ({h['side']} bound)" for h in held]
     text = (f"Held at a bound of its range: {_join(items)}. The data push "
             + ("this value" if len(held) == 1 else "these values") + " beyond what the fit allows.")
     if any(h["name"].startswith("u0[") for h in held):
