@@ -393,15 +393,17 @@ class Diagnoser:
         return ", ".join(parts)
 
     def _summary(self, fitter, fit, ho=None):
-        params, deg = {}, {p.name for p in fit.rung.params if p.path.startswith(ORIENTATION)}
-        for p, v in zip(fit.rung.params, fit.rung.values):
-            params[p.name] = math.degrees(v) if p.path.startswith(ORIENTATION) else float(v)
+        deg = {p.name for p in fit.rung.params if p.path.startswith(ORIENTATION)}  # reported in degrees
+
+        def shown(name, v):
+            return math.degrees(v) if name in deg else float(v)
+        params = {p.name: shown(p.name, v) for p, v in zip(fit.rung.params, fit.rung.values)}
+        held = [h | {"value": shown(h["name"], h["value"]), "bound": shown(h["name"], h["bound"])}
+                for h in _outcome.at_bounds(fit.rung.params, fit.rung.values)]
         return {"model": self._describe(fit.rung), "effects": list(fit.rung.effects), "nrmse": fit.nrmse,
                 "held_out_nrmse": _nrmse(ho) if ho is not None else None,
                 "params": params, "param_units": {p.name: _unit(p) for p in fit.rung.params},
-                "at_bounds": [h | ({"value": math.degrees(h["value"]), "bound": math.degrees(h["bound"])}
-                                   if h["name"] in deg else {})
-                              for h in _outcome.at_bounds(fit.rung.params, fit.rung.values)],
+                "at_bounds": held,
                 "channel_nrmse": fitter.res.channel_nrmse(fit.residuals)}
 
     # -- the estimator --------------------------------------------------------------------
