@@ -32,8 +32,10 @@ office5 in turn (large_deformation: the FPS block), seed 2000 + 97·d + 8·i(pri
 atomic, resumed): ``effect_sizes`` (each hidden effect's size in the data, noise powers:
 drakeiso.validation.layouts.effect_sizes), ``primary`` (the hidden effect, or of a pair the
 larger: the two are hidden at their single-effect magnitudes, so the listed order does not
-say which dominates), ``principal_correct`` (the finding applied in the first round is the
-primary; for ``none``: nothing accepted), ``secondary_found`` (the other hidden effect
+say which dominates), ``principal_correct`` (the diagnosis's principal finding is the
+primary: of several accepted extensions the one with the largest contribution to the final
+model, drakeiso.diagnose.core.Diagnosis.principal; for ``none``: nothing accepted; ``applied``
+lists the findings in the order they were applied), ``secondary_found`` (the other hidden effect
 among the accepted findings), ``false_findings`` (accepted findings of effects not
 hidden, removals ``unsupported:<effect>`` included), ``excess_over_noise_gt3`` (final
 residual power > 3× the noise power) and whether the outcome then says ``unexplained`` (the
@@ -188,9 +190,12 @@ def primary_of(effects, sizes: dict) -> list:
     return hidden
 
 
-def score(effects, findings, final_excess, outcome, sizes=None) -> dict:
+def score(effects, findings, final_excess, outcome, sizes=None, principal=None) -> dict:
     """The scores of one layout case (module docstring) from its findings (objects with
-    effect, kind, accepted, gain, round) and the hidden effects' sizes (:func:`primary_of`)."""
+    effect, kind, accepted, gain, round), the hidden effects' sizes (:func:`primary_of`) and
+    the diagnosis's principal finding (drakeiso.diagnose.core.Diagnosis.principal: of
+    several accepted extensions, the one with the largest contribution to the final model);
+    without it (a case stored before contributions were), the finding applied first."""
     acc = [f for f in findings if f.accepted]
     applied = []
     for rd in sorted({f.round for f in acc}):
@@ -198,7 +203,8 @@ def score(effects, findings, final_excess, outcome, sizes=None) -> dict:
         applied.append(_label(best))
     labels = [_label(f) for f in acc]
     hidden = primary_of(effects, sizes or {})
-    principal = applied[0] if applied else "none"
+    named = [f for f in acc if f.effect == principal]
+    principal = _label(named[0]) if named else (applied[0] if applied else "none")
     return {"principal": principal, "primary": hidden[0] if hidden else "none", "applied": applied,
             "accepted": labels,
             "principal_correct": (not acc) if not hidden else principal == hidden[0],
@@ -248,10 +254,11 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
                              checkpoint_dir=checkpoint).fit(model, data)
         excess = float(diag.final["excess_over_noise"])
         sizes = effect_sizes(case)
-        return {**head, **score(effects, diag.findings, excess, diag.outcome, sizes),
+        return {**head, **score(effects, diag.findings, excess, diag.outcome, sizes, diag.principal),
                 "outcome": diag.outcome, "truth": case.truth_params, "effect_sizes": sizes,
                 "findings": [{"effect": _label(f), "round": f.round, "gain": f.gain, "z": f.z,
-                              "accepted": f.accepted, "params": f.params} for f in diag.findings],
+                              "accepted": f.accepted, "contribution": f.contribution, "params": f.params}
+                             for f in diag.findings],
                 "baseline_params": diag.baseline["params"], "final_params": diag.final["params"],
                 "final_at_bounds": diag.final.get("at_bounds", []),
                 "baseline_nrmse": diag.baseline["nrmse"], "final_nrmse": diag.final["nrmse"],

@@ -1,5 +1,6 @@
 """Cheap exact checks of the diagnosis machinery (the hidden-effect tests are in
 test_diagnose.py)."""
+import dataclasses
 import math
 from pathlib import Path
 
@@ -695,3 +696,67 @@ def test_checkpoint_keys_follow_what_the_inputs_say_not_where_they_are(tmp_path)
     rows[i] = ",".join(cells)
     (moved / "stiffness.csv").write_text("\n".join(rows) + "\n")
     assert key(model, data) != key(moved / "model.yaml", moved / "dataset.yaml")
+
+
+def test_a_candidate_carries_its_earlier_fit_over(layout_trilinear):
+    """Diagnoser._carried: the trilinear candidate of a flexible current model starts also
+    from the trilinear fit of an earlier round (its u_B, k2/k1 and calibration) with λk, λc at
+    the current optimum's; an effect never fitted, or a carried start equal to the current
+    optimum, adds none."""
+    from drakeiso.diagnose.core import DiagnoseOptions, Diagnoser
+    from drakeiso.diagnose.ladder import EXTENSIONS
+
+    ctx, rung, rt = layout_trilinear
+    flex = EXTENSIONS["superstructure_flexibility"].extend(rung, ctx)
+    names = [p.name for p in flex.params]
+    flex.values[names.index("lambda_k")] = 0.42
+    flex.values[names.index("k1_scale")] = 0.80  # bent by the flexible fit
+    r_c = EXTENSIONS["trilinear_hysteresis"].extend(flex, ctx)
+    d = Diagnoser(DiagnoseOptions(), log=None)
+    d.tried = {}
+    assert d._carried("trilinear_hysteresis", r_c) is None
+    earlier = rt.named() | {"u_B": 0.0604, "k2_ratio": 0.497, "k1_scale": 1.006}
+    d.tried = {"trilinear_hysteresis": earlier}
+    v = dict(zip([p.name for p in r_c.params], d._carried("trilinear_hysteresis", r_c)))
+    assert (v["u_B"], v["k2_ratio"], v["k1_scale"]) == (0.0604, 0.497, 1.006)
+    assert v["lambda_k"] == 0.42 and v["lambda_c"] == r_c.value("lambda_c")
+    d.tried = {"trilinear_hysteresis": r_c.named()}
+    assert d._carried("trilinear_hysteresis", r_c) is None
+
+
+def test_contributions_rank_the_effects_as_their_sizes_in_the_data(tmp_path):
+    """Diagnoser._contributions on drakeiso releases of a frame3 layout documented exactly
+    but for a flexible superstructure and a trilinear branch (λk 1.01, u_B 0.058 m, k2/k1
+    0.55): the final model at the truth (its residual at the noise) rebuilt without each
+    effect leaves the effect's size in the data (drakeiso.validation.layouts.effect_sizes,
+    from the truth redrawn without it) within 35 % (the sizes use the true noise level and
+    no offsets; the diagnosis estimates both from the records), in the same order, and
+    Diagnosis.principal names the larger one."""
+    from drakeiso.diagnose import outcome
+    from drakeiso.diagnose.core import Candidate, Diagnosis, Finding
+    from drakeiso.diagnose.ladder import EXTENSIONS
+    from drakeiso.validation.layouts import draw_layout_case, effect_sizes, write_layout_case
+
+    effects = ("superstructure_flexibility", "trilinear_hysteresis")
+    case = draw_layout_case("frame3", effects, 5, n_tests=2, duration_s=3.0, rate_hz=200.0, nominal=(0.0, 0.0))
+    model, data = write_layout_case(case, tmp_path, "drake")
+    d, ctx = _bare_diagnoser(model, data, "contributions")
+    base = baseline(d.file_spec, ctx)
+    chain = [("extension", e, None) for e in effects]
+    final = base
+    for e in effects:
+        final = EXTENSIONS[e].extend(final, ctx)
+    truth = dict(case.truth_params) | {f"u0[release{i + 1}]": u for i, u in enumerate(case.u0_m)}
+    f, fit = d._fit(final, starts=[np.array([truth.get(p.name, v) for p, v in zip(final.params, final.values)])],
+                    max_iter=0)
+    assert outcome.noise_powers(fit.residuals, f.res) < 1.2
+    shares = d._contributions(base, chain, Candidate(None, f, fit, fit.residuals, screened=True), ctx)
+    sizes = effect_sizes(case)
+    assert set(shares) == set(effects)
+    for e in effects:
+        assert shares[e] == pytest.approx(sizes[e], rel=0.35), (shares, sizes)
+    assert max(shares, key=shares.get) == max(sizes, key=sizes.get)
+    found = [Finding(e, "", "", 0.0, 0.0, g, True, contribution=shares[e]) for e, g in zip(effects[::-1], (0.5, 0.1))]
+    assert Diagnosis({}, found, {}, [], {}, 0.0, 0).principal == max(sizes, key=sizes.get)
+    bare = [dataclasses.replace(f, contribution=None) for f in found]
+    assert Diagnosis({}, bare, {}, [], {}, 0.0, 0).principal == effects[1]  # without: the larger gain

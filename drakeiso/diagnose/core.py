@@ -43,7 +43,13 @@ Forward selection, per round:
     again, so that no effect is credited with the way out of a poor local optimum;
  5. the accepted finding with the largest gain is applied and the next round starts, until
     nothing significant is left or the residual is white at the noise level
-    (excess over noise < ``white_excess``).
+    (excess over noise < ``white_excess``).  A candidate of a later round also starts from
+    its own fit of the round before (Diagnoser._carried).
+
+When more than one extension is accepted, each one's contribution to the final model (the
+final model without it, other values as fitted, Finding.contribution) ranks them: the
+largest is the principal finding (Diagnosis.principal).  The order of acceptance says which
+effect the calibrated baseline could least imitate, not which one is larger.
 
 The outcome (drakeiso.diagnose.outcome) is read from the final model's residual and does not
 alter the selection: ``unexplained`` when its power exceeds 3× the noise power overall or on
@@ -146,6 +152,11 @@ class Finding:
     held_out: bool = True
     kind: str = "extension"
     """``extension`` (an effect added) or ``removal`` (a documented effect taken out)."""
+    contribution: float | None = None
+    """An accepted extension's share of the final model (noise powers, -): how much the final
+    residual's excess over the noise power rises when the effect alone is left out of the
+    final model, every other value as fitted (Diagnoser._contributions); None when not
+    accepted or when the final model cannot be rebuilt without it."""
 
 
 @dc.dataclass
@@ -163,7 +174,14 @@ class Diagnosis:
 
     @property
     def principal(self) -> str:
+        """The accepted finding that explains most of the data: the extension with the largest
+        :attr:`Finding.contribution` to the final model (the order in which findings were
+        accepted says which one the calibrated baseline could least imitate, not which one is
+        larger); without contributions, the accepted finding with the largest gain; ``none``."""
         acc = [f for f in self.findings if f.accepted]
+        shared = [f for f in acc if f.contribution is not None]
+        if len(shared) > 1:
+            return max(shared, key=lambda f: f.contribution).effect
         return acc[0].effect if acc else "none"
 
     @property
@@ -421,6 +439,8 @@ class Diagnoser:
         self.simulations = 0
         ctx = Context.of(self.file_spec, self.ds, self.model_path)
         cur = self._fit_baseline(ctx)
+        base_rung, chain = cur.fit.rung, []  # the rung the accepted steps build on, and the steps
+        self.tried = {}  # effect -> its latest fit's values by name (a start of its next candidate)
         base = self._summary(cur.fitter, cur.fit, cur.held_out) | {"kind": self.o.baseline}
         base_ho = cur.held_out
         fits = {"baseline": (cur.fitter, cur.fit)}
@@ -455,11 +475,15 @@ class Diagnoser:
             self._check_refinements(results, cur)
             new, best = self._findings(results, cur, rd)
             findings += new
+            self.tried.update({e: r.fit.rung.named() for e, r in results.items() if r.kind == "extension"})
             if best is None:
                 break
+            chain.append((best.kind, best.evidence.effect, best.evidence.hint))
             cur = best
             fits[best.evidence.effect] = (cur.fitter, cur.fit)
             self.log(f"  accepted {best.evidence.effect}: {self._describe(cur.fit.rung)}")
+        shares = self._contributions(base_rung, chain, cur, ctx)
+        findings = [dc.replace(f, contribution=shares.get(f.effect)) if f.accepted else f for f in findings]
         # accepted first (strongest gain first), then the rest by gain
         findings.sort(key=lambda f: (not f.accepted, -f.gain))
         final = self._summary(cur.fitter, cur.fit, cur.held_out)
@@ -552,6 +576,9 @@ class Diagnoser:
                 nominal[i] = self.nominal[p.name]
         known = {p.name for p in cur.fit.rung.params}
         bases = [r_c.values, nominal]
+        carried = self._carried(e.effect, r_c)
+        if carried is not None:
+            bases.append(carried)
         if ext.stage is not None and ext.stage(r_c):
             bases += self._staged(ext, r_c, nominal, known, ctx)
         starts, polish = ext.starts(r_c, bases, ctx), ext.polish
@@ -571,6 +598,64 @@ class Diagnoser:
                  f"(gain {c.gain:+.3f}, z {c.z:.1f}, block z {c.block_z:.1f}, dBIC {c.delta_bic:.0f}) "
                  f"{'significant' if c.accepted else ''}")
         return self._refinement_bar(e.effect, c, cur, ctx)
+
+    def _carried(self, effect, r_c):
+        """The start an effect's candidate carries over from its fit of an earlier round (SI):
+        that fit's values, and the current ones for the coordinates of the effects accepted
+        since; None if it was not fitted before or the start is the current optimum.  The
+        effect accepted first has bent the coordinates it shares with this one (a flexible
+        superstructure fitted without the trilinear branch its data have softens the rubber
+        bearings), so the current optimum can lie outside the basin this effect had found
+        on its own: measured on drakeiso data of the Solarino layout (flexibility and
+        trilinear hysteresis hidden; 2 releases of 6 s), the first round's trilinear fit had
+        u_B 0.0604 m and k2/k1 0.497 (truth 0.0604 m, 0.474), the second round's, from the
+        flexible optimum, ended at 0.101 m and 0.79 with a held-out gain of 0.001."""
+        old = self.tried.get(effect)
+        if old is None:
+            return None
+        v = np.array([old.get(p.name, x) for p, x in zip(r_c.params, r_c.values)], float)
+        v = np.clip(v, [p.lower for p in r_c.params], [p.upper for p in r_c.params])
+        return None if np.allclose(v, r_c.values) else v
+
+    def _contributions(self, base_rung, chain, cur, ctx) -> dict:
+        """Accepted extension -> its contribution to the final model (Finding.contribution):
+        the final model rebuilt from ``base_rung`` by the accepted ``chain`` of steps ((kind,
+        name, hint), in order) without that one step, at the final values, simulated once;
+        the rise of its residual power over the noise power, both in the channels' own
+        units (drakeiso.diagnose.outcome.noise_powers), above the final one.  No refit: a refit would let the calibration imitate the effect
+        again (a bilinear release at a smaller amplitude imitates a trilinear branch), and the
+        question is how much of the final model's match the effect carries.  Only when more
+        than one extension was accepted; a step that cannot be rebuilt without another
+        (a refinement of an accepted effect) gets none."""
+        steps = [i for i, (kind, _, _) in enumerate(chain) if kind == "extension"]
+        if len(steps) < 2:
+            return {}
+        final = cur.fit.rung.named()
+        rho = _outcome.noise_powers(cur.fit.residuals, cur.fitter.res)
+        out = {}
+        for i in steps:
+            rung = base_rung
+            try:
+                for j, (kind, name, hint) in enumerate(chain):
+                    if j != i:
+                        rung = (EXTENSIONS[name].extend(rung, ctx, hint) if kind == "extension"
+                                else REMOVALS[name[len(REMOVED):]].remove(rung, ctx))
+            except InputError:
+                continue
+            if any(p.name not in final for p in rung.params):
+                continue
+            vals = np.array([final[p.name] for p in rung.params])
+            params = [dc.replace(p, lower=min(p.lower, v), upper=max(p.upper, v)) for p, v in zip(rung.params, vals)]
+            rung = dc.replace(rung, params=params, values=vals)
+            f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s))
+            preds, used = f.predict_units([np.array([p.to_unit(v) for p, v in zip(params, vals)])])
+            self.simulations += f.simulations
+            if preds[0] is None:
+                continue
+            without = _outcome.noise_powers(f.residual_of(preds[0], used[0]), f.res)
+            out[chain[i][1]] = without - rho
+            self.log(f"  without {chain[i][1]} the final model leaves {without:.2f}x the noise power (final {rho:.2f}x)")
+        return out
 
     def _staged(self, ext, r_c, nominal, known, ctx) -> list:
         """The staged documented starts (ladder.Extension.stage): the nominal values,

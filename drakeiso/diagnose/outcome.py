@@ -300,6 +300,19 @@ def outcome(diag) -> str:
     return "finding" if any(f.accepted for f in diag.findings) else "none"
 
 
+def noise_powers(r: dict, res) -> float:
+    """Residual power in noise powers (-), the channels in their own units (m/s²):
+    Σ_k Σ_c Σ_t (r_kc s_kc)² / Σ_k n_k Σ_c (σ_kc s_kc)², with ``r`` test → normalised
+    residuals (n, nc), ``res`` their drakeiso.diagnose.problem.Residuals (σ the normalised
+    noise std, s each channel's normalising scale, m/s²).  Unlike ρ (module docstring), which
+    weights every channel by its own level, this weights the channels as measured: it is the
+    measure of an effect's size in the data (drakeiso.validation.layouts.size_in_noise_powers)
+    and of its contribution to a fitted model (drakeiso.diagnose.core.Finding.contribution)."""
+    num = sum(float(np.sum((np.asarray(r[k], float) * res.scale[k]) ** 2)) for k in r)
+    den = sum(float(np.sum((res.sigma[k] * res.scale[k]) ** 2)) * np.asarray(r[k]).shape[0] for k in r)
+    return num / max(den, 1e-300)
+
+
 def of_fit(fitter, fit, held_out=None, block_s: float = 1.0) -> dict:
     """The fields a fitted rung's summary gets (``fitter``: drakeiso.diagnose.problem.Fitter,
     ``fit`` its FitResult, ``held_out`` test → held-out residuals or None): ``explained``,
