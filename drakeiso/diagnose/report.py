@@ -96,6 +96,7 @@ def write_report(diag, out_dir, title: str = "", plots: bool = True) -> Path:
     figs = _plots(diag, out) if plots else {}
     b, f = diag.baseline, diag.final
     acc = [x for x in diag.findings if x.accepted]
+    acc.sort(key=lambda x: x.effect != diag.principal)  # the principal finding first
     L = [f"# Diagnosis{': ' + title if title else ''}", "", diag.answer, ""]
     res = f.get("residual") or {}
     documented = b.get("kind") == "documented"
@@ -111,6 +112,11 @@ def write_report(diag, out_dir, title: str = "", plots: bool = True) -> Path:
             L.append("")
             L.append("Further accepted findings: " + "; ".join(
                 f"`{x.effect}` (gain {100 * x.gain:.1f} %)" for x in acc[1:]) + ".")
+            shares = [x for x in acc if x.contribution is not None]
+            if shares:
+                L += ["", "Contributions to the final model (how much its residual power rises, in noise powers, "
+                      "when the effect alone is left out, every other value as fitted; the largest is the "
+                      "principal finding): " + "; ".join(f"`{x.effect}` {x.contribution:.0f}" for x in shares) + "."]
     elif f.get("explained", False):
         L.append("**No accepted finding (effect `none`)**: no extension of the baseline improves the fit of "
                  "held-out tests significantly against the noise level"
