@@ -422,6 +422,18 @@ def test_sweep_scoring():
     s = sweep.score(("torsion", "coulomb_friction"), found[:1], 1.3, "finding", {"torsion": 9.0,
                                                                                  "coulomb_friction": 1.0})
     assert s["primary"] == "torsion" and not s["principal_correct"] and s["secondary_found"]
+    # the diagnosis's principal (the larger contribution to the final model) is scored, not the
+    # finding applied first; a removal is named as one
+    pair = ("superstructure_flexibility", "trilinear_hysteresis")
+    sizes = {"superstructure_flexibility": 162.0, "trilinear_hysteresis": 1027.0}
+    found = [F("superstructure_flexibility", 1, 0.47), F("trilinear_hysteresis", 2, 0.54)]
+    s = sweep.score(pair, found, 2.2, "unexplained", sizes, "trilinear_hysteresis")
+    assert s["principal"] == "trilinear_hysteresis" and s["principal_correct"]
+    assert s["applied"] == ["superstructure_flexibility", "trilinear_hysteresis"]
+    assert not sweep.score(pair, found, 2.2, "unexplained", sizes)["principal_correct"]
+    s = sweep.score(("none",), [F("unsupported:coulomb_friction", 1, 0.1, kind="removal")], 1.0, "finding", {},
+                    "unsupported:coulomb_friction")
+    assert s["principal"] == "unsupported:coulomb_friction" and not s["principal_correct"]
 
 
 def test_sweep_case_line_names_the_primary_and_the_sizes():
