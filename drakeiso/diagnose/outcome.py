@@ -232,7 +232,7 @@ def answer(diag) -> str:
     res = fin.get("residual") or {}
     rho = fin.get("excess_over_noise", float("nan"))
     if acc:
-        acc = sorted(acc, key=lambda f: f.round)
+        acc = sorted(acc, key=lambda f: (f.effect != diag.principal, f.round))  # the principal first
         b = diag.baseline
         key = "held_out_nrmse" if b.get("held_out_nrmse") is not None and fin.get("held_out_nrmse") is not None \
             else "nrmse"
