@@ -134,6 +134,29 @@ def test_answer_when_the_model_explains_the_data(tmp_path):
     assert "the baseline explains the data" in (tmp_path / "report.md").read_text()
 
 
+def test_report_names_the_largest_contribution_principal(tmp_path):
+    """Two accepted extensions, the first accepted with the smaller contribution to the final
+    model: the answer, report.md and diagnosis.json name the larger one principal, and the
+    report lists both contributions."""
+    sigma = np.array([0.02, 0.01, 0.01])
+    r = _noise(6, 4000, sigma)
+    flex = Finding("superstructure_flexibility", "burst", "a flexible superstructure", 0.3, 0.16, 0.47, True,
+                   round=1, contribution=93.0)
+    tri = Finding("trilinear_hysteresis", "period", "THM rubber bearings", 0.16, 0.07, 0.54, True,
+                  round=2, contribution=710.0)
+    d = _diag(r, sigma, [flex, tri])
+    assert d.principal == "trilinear_hysteresis"
+    assert answer(d).startswith("The data show that the model misses `trilinear_hysteresis` and "
+                                "`superstructure_flexibility`")
+    write_report(d, tmp_path, plots=False)
+    rep = (tmp_path / "report.md").read_text()
+    assert "**Principal finding: `trilinear_hysteresis`**" in rep
+    assert "`trilinear_hysteresis` 710; `superstructure_flexibility` 93" in rep
+    j = json.loads((tmp_path / "diagnosis.json").read_text())
+    assert j["principal_effect"] == "trilinear_hysteresis"
+    assert [f["contribution"] for f in j["findings"]] == [93.0, 710.0]
+
+
 @pytest.mark.integration
 def test_diagnosis_reports_a_residual_no_model_explains(tmp_path):
     """End to end: clean release tests of the three-storey frame (2 % noise) plus, on channel
