@@ -724,6 +724,17 @@ def test_a_candidate_carries_its_earlier_fit_over(layout_trilinear):
     assert d._carried("trilinear_hysteresis", r_c) is None
 
 
+def test_a_refinement_leaves_the_final_model_with_what_it_refines():
+    """leave_out_groups: Coulomb friction (round 1), torsion (2), μ(v) (3, refining the
+    Coulomb friction) and a removal: torsion leaves alone, Coulomb with its refinement, under
+    it; the removal stays."""
+    from drakeiso.diagnose.core import leave_out_groups
+    chain = [("extension", "coulomb_friction", None), ("removal", "unsupported:torsion", None),
+             ("extension", "torsion", None), ("extension", "velocity_dependent_friction", None)]
+    assert leave_out_groups(chain) == {2: {2}, 3: {0, 3}}
+    assert leave_out_groups(chain[:3]) == {0: {0}, 2: {2}}
+
+
 def test_contributions_rank_the_effects_as_their_sizes_in_the_data(tmp_path):
     """Diagnoser._contributions on drakeiso releases of a frame3 layout documented exactly
     but for a flexible superstructure and a trilinear branch (λk 1.01, u_B 0.058 m, k2/k1

@@ -219,6 +219,18 @@ class Diagnosis:
                 "wall_time_s": self.wall_time_s, "simulations": self.simulations}
 
 
+def leave_out_groups(chain) -> dict:
+    """The accepted steps ``chain`` ((kind, name, hint), in order) that are left out of the
+    final model together (Diagnoser._contributions): index of an extension -> the indices
+    that leave with it.  A refinement (μ(v) ⊃ Coulomb) accepted after the effect it refines
+    has replaced that effect's law, so the two leave together, under the refinement; every
+    other extension leaves alone.  Removals never leave."""
+    ext = [i for i, (kind, _, _) in enumerate(chain) if kind == "extension"]
+    refined = {i: [j for j in ext if j > i and EXTENSIONS[chain[j][1]].refines == chain[i][1]] for i in ext}
+    absorbed = {i for i in ext if refined[i]}
+    return {j: {j} | {i for i in absorbed if j in refined[i]} for j in ext if j not in absorbed}
+
+
 def _rung_step(rung, model_path, step_s, starts=None):
     """Fixed step of the rungs fitted on RK3 (problem.DIAGNOSIS_SCHEME), keeping it stable for the rung's stiffest dynamics: for a
     flexible superstructure STEP_MARGIN × the exact RK3 limit of its damped eigenvalues
@@ -624,20 +636,21 @@ class Diagnoser:
         the rise of its residual power over the noise power, both in the channels' own
         units (drakeiso.diagnose.outcome.noise_powers), above the final one.  No refit: a refit would let the calibration imitate the effect
         again (a bilinear release at a smaller amplitude imitates a trilinear branch), and the
-        question is how much of the final model's match the effect carries.  Only when more
-        than one extension was accepted; a step that cannot be rebuilt without another
-        (a refinement of an accepted effect) gets none."""
-        steps = [i for i, (kind, _, _) in enumerate(chain) if kind == "extension"]
-        if len(steps) < 2:
+        question is how much of the final model's match the effect carries.  A refinement
+        accepted after the effect it refines leaves with it, and the pair's contribution is
+        the refinement's (:func:`leave_out_groups`).  Only when more than one such group was
+        accepted."""
+        groups = leave_out_groups(chain)
+        if len(groups) < 2:
             return {}
         final = cur.fit.rung.named()
         rho = _outcome.noise_powers(cur.fit.residuals, cur.fitter.res)
         out = {}
-        for i in steps:
+        for i, drop in groups.items():
             rung = base_rung
             try:
                 for j, (kind, name, hint) in enumerate(chain):
-                    if j != i:
+                    if j not in drop:
                         rung = (EXTENSIONS[name].extend(rung, ctx, hint) if kind == "extension"
                                 else REMOVALS[name[len(REMOVED):]].remove(rung, ctx))
             except InputError:
