@@ -257,7 +257,8 @@ def run_layout_one(effects, source, draw, n_tests, duration, rate, nominal, roun
         return {**head, **score(effects, diag.findings, excess, diag.outcome, sizes, diag.principal),
                 "outcome": diag.outcome, "truth": case.truth_params, "effect_sizes": sizes,
                 "findings": [{"effect": _label(f), "round": f.round, "gain": f.gain, "z": f.z,
-                              "accepted": f.accepted, "contribution": f.contribution, "params": f.params}
+                              "accepted": f.accepted, "withdrawn": f.withdrawn, "contribution": f.contribution,
+                              "params": f.params}
                              for f in diag.findings],
                 "baseline_params": diag.baseline["params"], "final_params": diag.final["params"],
                 "final_at_bounds": diag.final.get("at_bounds", []),

@@ -771,3 +771,39 @@ def test_contributions_rank_the_effects_as_their_sizes_in_the_data(tmp_path):
     assert Diagnosis({}, found, {}, [], {}, 0.0, 0).principal == max(sizes, key=sizes.get)
     bare = [dataclasses.replace(f, contribution=None) for f in found]
     assert Diagnosis({}, bare, {}, [], {}, 0.0, 0).principal == effects[1]  # without: the larger gain
+
+
+def test_backward_check_withdraws_what_a_later_effect_carries(layout_trilinear):
+    """Diagnoser._backward on a chain flexibility → torsion → trilinear, with the acceptance
+    test stubbed: flexibility passes against the final model without it, torsion fails.
+    Torsion is withdrawn, the final model becomes the one rebuilt without it (flexibility and
+    trilinear, at the final values), and trilinear, accepted last, is not tested again."""
+    from types import SimpleNamespace
+    from drakeiso.diagnose.core import Candidate, DiagnoseOptions, Diagnoser
+    from drakeiso.diagnose.ladder import EXTENSIONS
+
+    ctx, rung, _ = layout_trilinear
+    chain = [("extension", e, None) for e in ("superstructure_flexibility", "torsion", "trilinear_hysteresis")]
+    final = rung
+    for _, e, _ in chain:
+        final = EXTENSIONS[e].extend(final, ctx)
+    d = Diagnoser(DiagnoseOptions(), log=None)
+    tested = []
+
+    def fit(r, starts=None, **_):
+        return None, SimpleNamespace(rung=dataclasses.replace(r, values=np.asarray(starts[0], float)))
+
+    def compare(ev, fitter, fit_, ho, against, screened, dropped=None):
+        tested.append((ev.effect, against.fit.rung.effects))
+        return Candidate(ev, fitter, fit_, ho, accepted=ev.effect != "torsion")
+
+    one = {"t": np.ones((4, 2))}
+    d._fit, d._held_out, d._compare = fit, (lambda f, fit_: one), compare
+    cur = Candidate(None, None, SimpleNamespace(rung=final), one, screened=True)
+    out, kept, withdrawn = d._backward(rung, chain, cur, ctx)
+    assert [t[0] for t in tested] == ["superstructure_flexibility", "torsion"]
+    assert tested[0][1] == ("torsion", "trilinear_hysteresis")
+    assert tested[1][1] == ("superstructure_flexibility", "trilinear_hysteresis")
+    assert withdrawn == ["torsion"] and [c[1] for c in kept] == ["superstructure_flexibility", "trilinear_hysteresis"]
+    assert out.fit.rung.effects == ("superstructure_flexibility", "trilinear_hysteresis")
+    assert out.fit.rung.named() == {k: v for k, v in final.named().items() if k != "e_y"}

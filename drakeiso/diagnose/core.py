@@ -46,7 +46,8 @@ Forward selection, per round:
     (excess over noise < ``white_excess``).  A candidate of a later round also starts from
     its own fit of the round before (Diagnoser._carried).
 
-When more than one extension is accepted, each one's contribution to the final model (the
+Then every accepted extension but the last is tested again against the final model without
+it (Diagnoser._backward), and withdrawn if it fails.  When more than one extension is accepted, each one's contribution to the final model (the
 final model without it, other values as fitted, Finding.contribution) ranks them: the
 largest is the principal finding (Diagnosis.principal).  The order of acceptance says which
 effect the calibrated baseline could least imitate, not which one is larger.
@@ -152,6 +153,9 @@ class Finding:
     held_out: bool = True
     kind: str = "extension"
     """``extension`` (an effect added) or ``removal`` (a documented effect taken out)."""
+    withdrawn: bool = False
+    """Accepted in its round, then withdrawn by the backward check (Diagnoser._backward): the
+    final model without it predicts the held-out tests as well."""
     contribution: float | None = None
     """An accepted extension's share of the final model (noise powers, -): how much the final
     residual's excess over the noise power rises when the effect alone is left out of the
@@ -217,6 +221,28 @@ class Diagnosis:
                 "baseline": self.baseline, "findings": [dc.asdict(f) for f in self.findings], "final": self.final,
                 "principal_effect": self.principal, "rounds": self.rounds, "features": self.features,
                 "wall_time_s": self.wall_time_s, "simulations": self.simulations}
+
+
+def _rebuilt(base_rung, chain, drop, values: dict, ctx, widen: bool = False):
+    """``base_rung`` extended (and reduced) by the accepted ``chain`` of steps ((kind, name,
+    hint)) but the indices ``drop``, at ``values`` (name -> SI value; each bound widened to
+    hold its value when ``widen``, else each value clipped to its bounds); None if a step
+    does not apply without the dropped ones or a coordinate has no value."""
+    rung = base_rung
+    try:
+        for j, (kind, name, hint) in enumerate(chain):
+            if j not in drop:
+                rung = (EXTENSIONS[name].extend(rung, ctx, hint) if kind == "extension"
+                        else REMOVALS[name[len(REMOVED):]].remove(rung, ctx))
+    except InputError:
+        return None
+    if any(p.name not in values for p in rung.params):
+        return None
+    vals = np.array([values[p.name] for p in rung.params], float)
+    if widen:
+        params = [dc.replace(p, lower=min(p.lower, v), upper=max(p.upper, v)) for p, v in zip(rung.params, vals)]
+        return dc.replace(rung, params=params, values=vals)
+    return dc.replace(rung, values=np.clip(vals, [p.lower for p in rung.params], [p.upper for p in rung.params]))
 
 
 def leave_out_groups(chain) -> dict:
@@ -494,6 +520,9 @@ class Diagnoser:
             cur = best
             fits[best.evidence.effect] = (cur.fitter, cur.fit)
             self.log(f"  accepted {best.evidence.effect}: {self._describe(cur.fit.rung)}")
+        cur, chain, withdrawn = self._backward(base_rung, chain, cur, ctx)
+        findings = [dc.replace(f, accepted=False, withdrawn=True) if f.accepted and f.effect in withdrawn else f
+                    for f in findings]
         shares = self._contributions(base_rung, chain, cur, ctx)
         findings = [dc.replace(f, contribution=shares.get(f.effect)) if f.accepted else f for f in findings]
         # accepted first (strongest gain first), then the rest by gain
@@ -647,21 +676,11 @@ class Diagnoser:
         rho = _outcome.noise_powers(cur.fit.residuals, cur.fitter.res)
         out = {}
         for i, drop in groups.items():
-            rung = base_rung
-            try:
-                for j, (kind, name, hint) in enumerate(chain):
-                    if j not in drop:
-                        rung = (EXTENSIONS[name].extend(rung, ctx, hint) if kind == "extension"
-                                else REMOVALS[name[len(REMOVED):]].remove(rung, ctx))
-            except InputError:
+            rung = _rebuilt(base_rung, chain, drop, final, ctx, widen=True)
+            if rung is None:
                 continue
-            if any(p.name not in final for p in rung.params):
-                continue
-            vals = np.array([final[p.name] for p in rung.params])
-            params = [dc.replace(p, lower=min(p.lower, v), upper=max(p.upper, v)) for p, v in zip(rung.params, vals)]
-            rung = dc.replace(rung, params=params, values=vals)
             f = Fitter(rung, self.model_path, self.ds, _rung_step(rung, self.model_path, self.o.step_s))
-            preds, used = f.predict_units([np.array([p.to_unit(v) for p, v in zip(params, vals)])])
+            preds, used = f.predict_units([np.array([p.to_unit(v) for p, v in zip(rung.params, rung.values)])])
             self.simulations += f.simulations
             if preds[0] is None:
                 continue
@@ -669,6 +688,42 @@ class Diagnoser:
             out[chain[i][1]] = without - rho
             self.log(f"  without {chain[i][1]} the final model leaves {without:.2f}x the noise power (final {rho:.2f}x)")
         return out
+
+    def _backward(self, base_rung, chain, cur, ctx):
+        """Forward selection checked backwards: every accepted extension but the last (whose
+        test was against the model without it) must still pass the acceptance test against
+        the final model without it — rebuilt from ``base_rung`` by ``chain`` without that step
+        (a refinement with what it refines, leave_out_groups), refitted from the final
+        values, with its held-out residuals — and a refinement of an effect that model has
+        must gain ``refine_min_gain`` over it (_refinement_bar).  An effect accepted early can
+        have imitated one accepted later (μ(v) sliders imitate a trilinear branch on a
+        release); once both are in, the later one carries what the first had borrowed.  A
+        step that fails is withdrawn and the model without it becomes the final one; one pass,
+        in the order of acceptance.  Returns (final candidate, chain, withdrawn effect names)."""
+        withdrawn, tested = [], set()
+        while True:
+            groups = leave_out_groups(chain)
+            order = sorted(groups)[:-1]  # the last accepted step was tested against the model without it
+            todo = [j for j in order if chain[j][1] not in tested]
+            if len(groups) < 2 or not todo:
+                return cur, chain, withdrawn
+            j = todo[0]
+            tested.add(chain[j][1])
+            rung = _rebuilt(base_rung, chain, groups[j], cur.fit.rung.named(), ctx)
+            if rung is None:
+                continue
+            f_w, fit_w = self._fit(rung, starts=[rung.values], line_scan=stick_coordinates(rung))
+            without = Candidate(None, f_w, fit_w, self._held_out(f_w, fit_w), screened=True)
+            name = chain[j][1]
+            kept = self._refinement_bar(name, self._compare(Evidence(name, 0.0, ""), cur.fitter, cur.fit,
+                                                            cur.held_out, without, True), without, ctx)
+            self.log(f"  backward: without {name} held out {_nrmse(without.held_out):.4f} against "
+                     f"{_nrmse(cur.held_out):.4f} (gain {kept.gain:+.3f}, z {kept.z:.1f})"
+                     + ("" if kept.accepted else f"; {name} withdrawn"))
+            if not kept.accepted:
+                withdrawn += [chain[k][1] for k in sorted(groups[j])]
+                chain = [c for k, c in enumerate(chain) if k not in groups[j]]
+                cur = without
 
     def _staged(self, ext, r_c, nominal, known, ctx) -> list:
         """The staged documented starts (ladder.Extension.stage): the nominal values,
