@@ -144,7 +144,9 @@ def test_report_names_the_largest_contribution_principal(tmp_path):
                    round=1, contribution=93.0)
     tri = Finding("trilinear_hysteresis", "period", "THM rubber bearings", 0.16, 0.07, 0.54, True,
                   round=2, contribution=710.0)
-    d = _diag(r, sigma, [flex, tri])
+    mu = Finding("velocity_dependent_friction", "decay", "μ(v) sliders", 0.3, 0.2, 0.3, False, round=1,
+                 withdrawn=True)
+    d = _diag(r, sigma, [flex, tri, mu])
     assert d.principal == "trilinear_hysteresis"
     assert answer(d).startswith("The data show that the model misses `trilinear_hysteresis` and "
                                 "`superstructure_flexibility`")
@@ -152,9 +154,11 @@ def test_report_names_the_largest_contribution_principal(tmp_path):
     rep = (tmp_path / "report.md").read_text()
     assert "**Principal finding: `trilinear_hysteresis`**" in rep
     assert "`trilinear_hysteresis` 710; `superstructure_flexibility` 93" in rep
+    assert "| velocity_dependent_friction | μ(v) sliders |" in rep and "withdrawn (backward check) |" in rep
     j = json.loads((tmp_path / "diagnosis.json").read_text())
     assert j["principal_effect"] == "trilinear_hysteresis"
-    assert [f["contribution"] for f in j["findings"]] == [93.0, 710.0]
+    assert [f["contribution"] for f in j["findings"]] == [93.0, 710.0, None]
+    assert [f["withdrawn"] for f in j["findings"]] == [False, False, True]
 
 
 @pytest.mark.integration

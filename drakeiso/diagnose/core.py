@@ -47,10 +47,11 @@ Forward selection, per round:
     its own fit of the round before (Diagnoser._carried).
 
 Then every accepted extension but the last is tested again against the final model without
-it (Diagnoser._backward), and withdrawn if it fails.  When more than one extension is accepted, each one's contribution to the final model (the
-final model without it, other values as fitted, Finding.contribution) ranks them: the
-largest is the principal finding (Diagnosis.principal).  The order of acceptance says which
-effect the calibrated baseline could least imitate, not which one is larger.
+it (Diagnoser._backward), and withdrawn if it fails.  When more than one extension is
+accepted, each one's contribution to the final model (the final model without it, other
+values as fitted, Finding.contribution) ranks them: the largest is the principal finding
+(Diagnosis.principal).  The order of acceptance says which effect the calibrated baseline
+could least imitate, not which one is larger.
 
 The outcome (drakeiso.diagnose.outcome) is read from the final model's residual and does not
 alter the selection: ``unexplained`` when its power exceeds 3× the noise power overall or on
@@ -158,9 +159,10 @@ class Finding:
     final model without it predicts the held-out tests as well."""
     contribution: float | None = None
     """An accepted extension's share of the final model (noise powers, -): how much the final
-    residual's excess over the noise power rises when the effect alone is left out of the
-    final model, every other value as fitted (Diagnoser._contributions); None when not
-    accepted or when the final model cannot be rebuilt without it."""
+    residual power (drakeiso.diagnose.outcome.noise_powers) rises when the effect alone is
+    left out of the final model, every other value as fitted (Diagnoser._contributions);
+    None when not accepted, when only one effect (or a refinement with what it refines) was
+    accepted, or when the final model cannot be rebuilt without it."""
 
 
 @dc.dataclass
@@ -663,9 +665,10 @@ class Diagnoser:
         the final model rebuilt from ``base_rung`` by the accepted ``chain`` of steps ((kind,
         name, hint), in order) without that one step, at the final values, simulated once;
         the rise of its residual power over the noise power, both in the channels' own
-        units (drakeiso.diagnose.outcome.noise_powers), above the final one.  No refit: a refit would let the calibration imitate the effect
-        again (a bilinear release at a smaller amplitude imitates a trilinear branch), and the
-        question is how much of the final model's match the effect carries.  A refinement
+        units (drakeiso.diagnose.outcome.noise_powers), above the final one.  No refit: a
+        refit would let the calibration imitate the effect again (a bilinear release at a
+        smaller amplitude imitates a trilinear branch), and the question is how much of the
+        final model's match the effect carries.  A refinement
         accepted after the effect it refines leaves with it, and the pair's contribution is
         the refinement's (:func:`leave_out_groups`).  Only when more than one such group was
         accepted."""

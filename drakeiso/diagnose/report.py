@@ -188,7 +188,8 @@ def write_report(diag, out_dir, title: str = "", plots: bool = True) -> Path:
           "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for x in diag.findings:
         L.append(f"| {x.effect} | {x.extension} | {x.nrmse_before:.4f} | {x.nrmse_after:.4f} | {100 * x.gain:+.1f} % "
-                 f"| {x.z:.1f} | {x.delta_bic:.0f} | {'**yes**' if x.accepted else 'no'} |")
+                 f"| {x.z:.1f} | {x.delta_bic:.0f} | "
+                 f"{'**yes**' if x.accepted else 'withdrawn (backward check)' if x.withdrawn else 'no'} |")
     L += ["", "## 4. Final model", "", f"{f['model']}.", "", _fmt_params(f["params"], f.get("param_units", {})), ""]
     text = "\n".join(L) + "\n"
     atomic_write_text(out / "report.md", text)
