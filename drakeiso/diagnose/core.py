@@ -244,7 +244,7 @@ def _rebuilt(base_rung, chain, drop, values: dict, ctx, widen: bool = False):
     if widen:
         params = [dc.replace(p, lower=min(p.lower, v), upper=max(p.upper, v)) for p, v in zip(rung.params, vals)]
         return dc.replace(rung, params=params, values=vals)
-    return dc.replace(rung, values=np.clip(vals, [p.lower for p in rung.params], [p.upper for p in rung.params]))
+    return dc.replace(rung, values=rung.clipped(vals))
 
 
 def leave_out_groups(chain) -> dict:
@@ -657,7 +657,7 @@ class Diagnoser:
         if old is None:
             return None
         v = np.array([old.get(p.name, x) for p, x in zip(r_c.params, r_c.values)], float)
-        v = np.clip(v, [p.lower for p in r_c.params], [p.upper for p in r_c.params])
+        v = r_c.clipped(v)
         return None if np.allclose(v, r_c.values) else v
 
     def _contributions(self, base_rung, chain, cur, ctx) -> dict:

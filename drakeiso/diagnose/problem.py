@@ -74,6 +74,10 @@ class Rung:
     def named(self) -> dict:
         return {p.name: float(v) for p, v in zip(self.params, self.values)}
 
+    def clipped(self, values) -> np.ndarray:
+        """``values`` (SI, one per coordinate) held within the coordinates' bounds."""
+        return np.clip(np.asarray(values, float), [p.lower for p in self.params], [p.upper for p in self.params])
+
     def with_params(self, new_params, new_values, effect, description, spec=None) -> "Rung":
         return Rung(spec if spec is not None else copy.deepcopy(self.spec), list(self.params) + list(new_params),
                     np.concatenate([self.values, np.asarray(new_values, float)]),
