@@ -191,17 +191,20 @@ def test_a_start_the_model_refuses_does_not_set_the_step(layout_trilinear):
 
 
 def test_trilinear_starts_keep_the_release_force(layout_trilinear):
-    """Each adjusted trilinear start has the bilinear start's restoring force at the release
-    (Iwan backbones written here: BHM k1·u + (k0 − k1)·u_y, THM k2·u + (k1 − k2)·u_B +
-    (k0 − k1)·u_y past u_B) in every rubber bearing, and is paired with the plain start; an
-    amplitude that the reading's tolerance stops short is at its bound, with less force."""
+    """Each adjusted trilinear start (three u_B, each with two k2/k1) has the bilinear
+    start's restoring force at the release (Iwan backbones written here: BHM k1·u +
+    (k0 − k1)·u_y, THM k2·u + (k1 − k2)·u_B + (k0 − k1)·u_y past u_B) in every rubber
+    bearing, and is paired with the plain start; an amplitude that the reading's tolerance
+    stops short is at its bound, with less force."""
     from drakeiso.diagnose.ladder import EXTENSIONS
     from drakeiso.identify.params import TEST_U0_PATH, apply_paths
 
     ctx, rung, rt = layout_trilinear
     starts = EXTENSIONS["trilinear_hysteresis"].starts(rt, [rt.values], ctx)
-    assert len(starts) == 6
+    assert len(starts) == 12  # u_B × 3, k2/k1 × 2, each plain and adjusted
     names = [p.name for p in rt.params]
+    k2 = names.index("k2_ratio")
+    assert sorted({round(v[k2], 12) for v in starts}) == [round(0.65 * rt.values[k2], 12), round(rt.values[k2], 12)]
     u0 = [i for i, p in enumerate(rt.params) if p.path == TEST_U0_PATH]
     moved = clipped = 0
     for plain, adj in zip(starts[::2], starts[1::2]):

@@ -586,6 +586,12 @@ class Extension:
     """(parameter, relative factors of its start) tried as starting points in one batch:
     the extensions' objectives are not convex in these (phase of a burst, sign of an
     eccentricity, size of a friction force)."""
+    scan_with: tuple = ()
+    """(parameter, relative factors) of a second coordinate: every start of ``scan`` is also
+    tried with it at each factor (a grid).  Trilinear k2/k1: its objective is flat in the
+    ratio while u_B sits near the amplitudes, so LM leaves it where it starts (measured on
+    OpenSees data, 2 releases of 6 s: from the start 0.80, fits ended at 0.73, 0.67 and 0.80
+    for the true 0.47, 0.46 and 0.59)."""
     polish: int = 0
     """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
     for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
@@ -639,7 +645,8 @@ class Extension:
 
     def starts(self, rung: Rung, bases, ctx: Context) -> list:
         """Starting vectors: each base vector × the scan factors of the scanned parameter
-        (torsion: absolute eccentricities, fractions of the plan extent)."""
+        (torsion: absolute eccentricities, fractions of the plan extent), × those of
+        ``scan_with``; each also adjusted (``adjust``)."""
         if not self.scan:
             return list(bases)
         pat, factors = self.scan
@@ -650,6 +657,8 @@ class Extension:
         i = idx[0]
         p = rung.params[i]
         level = next((k for k, n in enumerate(names) if self.keep_mean and _matches(n, self.keep_mean)), None)
+        with_ = [(k, g) for k in [k for k, n in enumerate(names) if self.scan_with and _matches(n, self.scan_with[0])][:1]
+                 for g in self.scan_with[1]] or [(None, 1.0)]
         out = []
         for b in bases:
             for f in factors:
@@ -658,10 +667,14 @@ class Extension:
                 v[i] = min(max(v[i], p.lower), p.upper)
                 if level is not None:
                     v = self._keep_mean(rung, names, b, v, i, level)
-                out.append(v)
-                adjusted = self.adjust(rung, names, v.copy()) if self.adjust is not None else None
-                if adjusted is not None:
-                    out.append(adjusted)
+                for k, g in with_:
+                    w = v.copy()
+                    if k is not None:
+                        w[k] = min(max(g * b[k], rung.params[k].lower), rung.params[k].upper)
+                    out.append(w)
+                    adjusted = self.adjust(rung, names, w.copy()) if self.adjust is not None else None
+                    if adjusted is not None:
+                        out.append(adjusted)
         return out
 
     @staticmethod
@@ -1084,7 +1097,8 @@ EXTENSIONS = {
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B*", (0.6, 1.0, 1.5)), polish=6, adjust=_keep_release_force,
+                                      scan=("u_B*", (0.6, 1.0, 1.5)), scan_with=("k2_ratio*", (1.0, 0.65)),
+                                      polish=8, adjust=_keep_release_force,
                                       stage=_is_layout,
                                       applies_when=_applies_trilinear_hysteresis, build=_extend_trilinear_hysteresis),
     "large_deformation": Extension("large_deformation", "large-deformation (LDM) pendulum kinematics",
