@@ -960,6 +960,14 @@ def _friction_levels(spec, ctx) -> list:
     return out
 
 
+COULOMB_SCAN = (0.33, 0.66, 1.0, 1.5, 2.5, 4.0)
+"""Factors on the Coulomb candidate's start: a slider force of 0.003 m × the rubber's k0
+(_restore_sliders) per slider, so the starts span a friction displacement F/k0 of 1–12 mm
+over the layout.  A start below the data's force is pulled up by LM only with the rubber
+bent to meet it: on the Solarino layout (13 sliders, truth 12 mm) starts up to 1.5× (5 mm)
+ended at 82 % and 54 % of the slider force with k1 at 0.67 and 0.51 of the truth."""
+
+
 # trilinear -----------------------------------------------------------------------------
 def _applies_trilinear_hysteresis(rung, ctx):
     L = rung.spec.isolation.lumped
@@ -1088,7 +1096,7 @@ EXTENSIONS = {
                          scan=("e_*", (-0.08, -0.04, 0.04, 0.08)),
                          applies_when=_applies_torsion, build=_extend_torsion),
     "coulomb_friction": Extension("coulomb_friction", "Coulomb friction in the sliders",
-                                  scan=("u_d0|mu|friction_scale*|F_slider*", (0.33, 0.66, 1.0, 1.5)), polish=4,
+                                  scan=("u_d0|mu|friction_scale*|F_slider*", COULOMB_SCAN), polish=4,
                                   applies_when=_applies_coulomb_friction, build=_extend_coulomb_friction),
     "velocity_dependent_friction": Extension("velocity_dependent_friction",
                                              "velocity-dependent slider friction μ(v)", refines="coulomb_friction",
