@@ -155,6 +155,30 @@ def test_per_group_friction_scale_equals_the_lumped_sum(tmp_path):
     assert np.max(np.abs(off - b)) > 0.01 * scale
 
 
+def test_coulomb_starts_span_low_friction_sliders(tmp_path):
+    """The Coulomb candidate of sliders documented frictionless starts at friction
+    displacements (total slider force over the rubber's total k0) of 1 mm to 12 mm, the
+    range of low-friction sliders under rubber (the Solarino layout's truth in the sweep:
+    13 sliders at 14.7 kN over Σk0 = 15.7 MN/m, 12 mm), each with the stick stiffness that
+    follows the force."""
+    lines = _rubber() + [f"    - {{name: S{i}, position_m: [0.0, {y}], friction: {{model: none}}}}"
+                         for i, y in enumerate((1.0, -1.0))]
+    path = _write(tmp_path, "sliders", lines)
+    ctx = _context(path)
+    rung = EXTENSIONS["coulomb_friction"].extend(baseline(ctx.file_spec, ctx), ctx)
+    names = [p.name for p in rung.params]
+    starts = EXTENSIONS["coulomb_friction"].starts(rung, [rung.values], ctx)
+    u_d = sorted(2 * v[names.index("F_slider")] / (4 * K0_N_PER_M) for v in starts)
+    assert u_d[0] == pytest.approx(1e-3, rel=0.02) and u_d[-1] == pytest.approx(12e-3, rel=0.02)
+    assert np.all(np.diff(u_d) > 0)
+    for v in (starts[0], starts[-1]):
+        by = {b.name: b for b in model_from_spec(apply_paths(rung.spec, rung.params, v), path).bearings}
+        F = v[names.index("F_slider")]
+        default = resolve_friction(path, "f", FrictionSpec(model="CCFM", friction_force_N=F), None).k_stick_N_per_m
+        assert by["S0"].friction.F0_N == pytest.approx(F, rel=1e-12)
+        assert by["S0"].friction.k_stick_N_per_m == pytest.approx(default * v[names.index("k_stick_scale")], rel=1e-9)
+
+
 def test_frictionless_sliders_get_a_force_and_rubber_groups_keep_their_ratios(tmp_path):
     """A slider group documented frictionless gets one force per slider (equal over the
     group), with a stick stiffness that follows it as the model's default does (the law
