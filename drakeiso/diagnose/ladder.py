@@ -657,8 +657,8 @@ class Extension:
         i = idx[0]
         p = rung.params[i]
         level = next((k for k, n in enumerate(names) if self.keep_mean and _matches(n, self.keep_mean)), None)
-        with_ = [(k, g) for k in [k for k, n in enumerate(names) if self.scan_with and _matches(n, self.scan_with[0])][:1]
-                 for g in self.scan_with[1]] or [(None, 1.0)]
+        second = [k for k, n in enumerate(names) if self.scan_with and _matches(n, self.scan_with[0])][:1]
+        with_ = [(second[0], g) for g in self.scan_with[1]] if second else [(None, 1.0)]
         out = []
         for b in bases:
             for f in factors:
