@@ -591,7 +591,7 @@ class Extension:
     tried with it at each factor (a grid).  Trilinear k2/k1: its objective is flat in the
     ratio while u_B sits near the amplitudes, so LM leaves it where it starts (measured on
     OpenSees data, 2 releases of 6 s: from the start 0.80, fits ended at 0.73, 0.67 and 0.80
-    for the true 0.47, 0.46 and 0.59)."""
+    for the true 0.47, 0.46 and 0.59; started also at 0.52, at 0.480, 0.477 and 0.539)."""
     polish: int = 0
     """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
     for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
@@ -964,7 +964,7 @@ COULOMB_SCAN = (0.33, 0.66, 1.0, 1.5, 2.5, 4.0)
 """Factors on the Coulomb candidate's start: a slider force of 0.003 m × the rubber's k0
 (_restore_sliders) per slider, so the starts span a friction displacement F/k0 of 1–12 mm
 over the layout.  A start below the data's force is pulled up by LM only with the rubber
-bent to meet it: on the Solarino layout (13 sliders, truth 12 mm) starts up to 1.5× (5 mm)
+bent to meet it: on the Solarino layout (13 sliders, truth 12 mm) starts up to 1.5× (4.5 mm)
 ended at 82 % and 54 % of the slider force with k1 at 0.67 and 0.51 of the truth."""
 
 
