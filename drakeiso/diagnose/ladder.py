@@ -588,10 +588,14 @@ class Extension:
     eccentricity, size of a friction force)."""
     scan_with: tuple = ()
     """(parameter, relative factors) of a second coordinate: every start of ``scan`` is also
-    tried with it at each factor (a grid).  Trilinear k2/k1: its objective is flat in the
-    ratio while u_B sits near the amplitudes, so LM leaves it where it starts (measured on
-    OpenSees data, 2 releases of 6 s: from the start 0.80, fits ended at 0.73, 0.67 and 0.80
-    for the true 0.47, 0.46 and 0.59; started also at 0.52, at 0.480, 0.477 and 0.539)."""
+    tried with it at each factor (a grid); the factors are on a stiffness, so a frequency
+    coordinate (a name ``f…``, Hz, k ∝ f²) takes their square root.  Trilinear k2 (k2/k1 of a
+    layout, k2 or f2 of a lumped device): its objective is flat in the ratio while u_B sits
+    near the amplitudes, so LM leaves it where it starts (measured on OpenSees data, 2
+    releases of 6 s: from the start 0.80, fits ended at 0.73, 0.67 and 0.80 for the true
+    0.47, 0.46 and 0.59; started also at 0.52, at 0.480, 0.477 and 0.539).  On the Solarino
+    story (docs/solarino_story, lumped THM, truth (f2/f1)² = 0.60) the fit from 0.80 alone
+    stayed at the bilinear optimum (NRMSE 0.0298 → 0.0295, 2.0× the noise)."""
     polish: int = 0
     """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
     for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
@@ -670,7 +674,8 @@ class Extension:
                 for k, g in with_:
                     w = v.copy()
                     if k is not None:
-                        w[k] = min(max(g * b[k], rung.params[k].lower), rung.params[k].upper)
+                        g_k = g ** 0.5 if names[k].startswith("f") else g
+                        w[k] = min(max(g_k * b[k], rung.params[k].lower), rung.params[k].upper)
                     out.append(w)
                     adjusted = self.adjust(rung, names, w.copy()) if self.adjust is not None else None
                     if adjusted is not None:
@@ -1105,7 +1110,7 @@ EXTENSIONS = {
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B*", (0.6, 1.0, 1.5)), scan_with=("k2_ratio*", (1.0, 0.65)),
+                                      scan=("u_B*", (0.6, 1.0, 1.5)), scan_with=("k2_ratio*|k2|f2", (1.0, 0.65)),
                                       polish=8, adjust=_keep_release_force,
                                       stage=_is_layout,
                                       applies_when=_applies_trilinear_hysteresis, build=_extend_trilinear_hysteresis),
