@@ -165,6 +165,41 @@ def test_trilinear_layout_keeps_k2_over_k1_bearing_by_bearing(layout_trilinear):
     assert np.allclose([h.k2_N_per_m / h.k1_N_per_m for h in hs], 0.6 * K2_START_RATIO, rtol=1e-12)
 
 
+def test_lumped_trilinear_starts_scan_k2(tmp_path):
+    """The lumped device's trilinear starts: four u_B (three factors on its start and 0.9×
+    the smallest release amplitude), each with k2/k1 at its start and at 0.65× it, the frequency f2 by the square root (k ∝ f²); each adjusted start's
+    amplitudes keep the bilinear restoring force at the release, u0 = u_B + (u0_b − u_B)/ρ
+    with ρ = (f2/f1)² of that start (or at their bound)."""
+    from drakeiso.diagnose.ladder import EXTENSIONS
+    from drakeiso.identify.params import TEST_U0_PATH
+
+    case = draw_case("solarino", ["none"], 2, n_tests=2, duration_s=1.0)
+    model, data = write_case(case, tmp_path)
+    spec, _, ds = load_inputs(model, data)
+    ctx = Context.of(spec, ds, model)
+    rt = EXTENSIONS["trilinear_hysteresis"].extend(baseline(spec, ctx, "stripped"), ctx)
+    names = [p.name for p in rt.params]
+    f1, f2, ub = names.index("f1"), names.index("f2"), names.index("u_B")
+    starts = EXTENSIONS["trilinear_hysteresis"].starts(rt, [rt.values], ctx)
+    assert len(starts) == 16
+    r0 = (rt.values[f2] / rt.values[f1]) ** 2
+    assert 0.3 < r0 < 1.0
+    ratios = sorted({round((v[f2] / v[f1]) ** 2, 9) for v in starts})
+    assert ratios == pytest.approx([0.65 * r0, r0], rel=1e-8)
+    u0 = [i for i, p in enumerate(rt.params) if p.path == TEST_U0_PATH]
+    moved = 0
+    for plain, adj in zip(starts[::2], starts[1::2]):
+        rho = (plain[f2] / plain[f1]) ** 2
+        for i in u0:
+            want = plain[ub] + (plain[i] - plain[ub]) / rho if plain[i] > plain[ub] else plain[i]
+            want = min(max(want, rt.params[i].lower), rt.params[i].upper)
+            assert adj[i] == pytest.approx(want, rel=1e-12)
+            moved += adj[i] != plain[i]
+    assert moved > 0
+    smallest = min(rt.values[i] for i in u0)
+    assert {round(v[ub], 12) for v in starts} >= {round(0.9 * smallest, 12)}
+
+
 def test_a_start_the_model_refuses_does_not_set_the_step(layout_trilinear):
     """_rung_step of a flexible trilinear rung from two starts, one valid and one whose u_B is
     below u_y (a model refuses it: InputError): the step is the valid start's alone, and no
@@ -191,7 +226,7 @@ def test_a_start_the_model_refuses_does_not_set_the_step(layout_trilinear):
 
 
 def test_trilinear_starts_keep_the_release_force(layout_trilinear):
-    """Each adjusted trilinear start (three u_B, each with two k2/k1) has the bilinear
+    """Each adjusted trilinear start (four u_B, each with two k2/k1) has the bilinear
     start's restoring force at the release (Iwan backbones written here: BHM k1·u +
     (k0 − k1)·u_y, THM k2·u + (k1 − k2)·u_B + (k0 − k1)·u_y past u_B) in every rubber
     bearing, and is paired with the plain start; an amplitude that the reading's tolerance
@@ -201,7 +236,7 @@ def test_trilinear_starts_keep_the_release_force(layout_trilinear):
 
     ctx, rung, rt = layout_trilinear
     starts = EXTENSIONS["trilinear_hysteresis"].starts(rt, [rt.values], ctx)
-    assert len(starts) == 12  # u_B × 3, k2/k1 × 2, each plain and adjusted
+    assert len(starts) == 16  # u_B × 4, k2/k1 × 2, each plain and adjusted
     names = [p.name for p in rt.params]
     k2 = names.index("k2_ratio")
     assert sorted({round(v[k2], 12) for v in starts}) == [round(0.65 * rt.values[k2], 12), round(rt.values[k2], 12)]

@@ -586,6 +586,9 @@ class Extension:
     """(parameter, relative factors of its start) tried as starting points in one batch:
     the extensions' objectives are not convex in these (phase of a burst, sign of an
     eccentricity, size of a friction force)."""
+    scan_at: typing.Callable = None
+    """(rung, base) -> further values (SI) of the scanned parameter, from the base vector
+    itself (trilinear u_B: :func:`_below_the_smallest_release`)."""
     scan_with: tuple = ()
     """(parameter, relative factors) of a second coordinate: every start of ``scan`` is also
     tried with it at each factor (a grid); the factors are on a stiffness, so a frequency
@@ -665,10 +668,11 @@ class Extension:
         with_ = [(second[0], g) for g in self.scan_with[1]] if second else [(None, 1.0)]
         out = []
         for b in bases:
-            for f in factors:
+            values = [f * ctx.plan_extent_m if pat.startswith("e_") else f * b[i] for f in factors]
+            values += list(self.scan_at(rung, b)) if self.scan_at is not None else []
+            for x in values:
                 v = np.array(b, float)
-                v[i] = f * ctx.plan_extent_m if pat.startswith("e_") else f * b[i]
-                v[i] = min(max(v[i], p.lower), p.upper)
+                v[i] = min(max(x, p.lower), p.upper)
                 if level is not None:
                     v = self._keep_mean(rung, names, b, v, i, level)
                 for k, g in with_:
@@ -1044,6 +1048,18 @@ def _keep_release_force(rung, names, v):
     return v if moved else None
 
 
+def _below_the_smallest_release(rung, b):
+    """u_B (m) at 0.9× the smallest release amplitude u0 of the base vector ``b`` (one value;
+    none without amplitudes).  Each release whose amplitude u_B passes turns the branch off
+    in that test, so the objective has a local optimum with u_B just above each amplitude:
+    on the Solarino story (docs/solarino_story; amplitudes 0.086–0.113 m, truth u_B
+    0.080 m, (f2/f1)² 0.60) the fit from the scan's starts (0.034, 0.057 and 0.085 m) ended
+    at u_B 0.087 m, f2 0.281 Hz, NRMSE 0.0294, 12 more LM iterations did not leave it, and
+    from the truth it reached 0.0193 (the noise)."""
+    u0 = [x for p, x in zip(rung.params, b) if p.path == TEST_U0_PATH]
+    return [0.9 * min(u0)] if u0 else []
+
+
 def _extend_trilinear_hysteresis(ext, rung, ctx, hint):
     if rung.spec.isolation.lumped is None:
         return _extend_trilinear_layout(ext, rung, ctx)
@@ -1110,7 +1126,8 @@ EXTENSIONS = {
                                              applies_when=_applies_velocity_dependent_friction,
                                              build=_extend_velocity_dependent_friction),
     "trilinear_hysteresis": Extension("trilinear_hysteresis", "trilinear (THM) rubber hysteresis",
-                                      scan=("u_B*", (0.6, 1.0, 1.5)), scan_with=("k2_ratio*|k2|f2", (1.0, 0.65)),
+                                      scan=("u_B*", (0.6, 1.0, 1.5)), scan_at=_below_the_smallest_release,
+                                      scan_with=("k2_ratio*|k2|f2", (1.0, 0.65)),
                                       polish=8, adjust=_keep_release_force,
                                       stage=_is_layout,
                                       applies_when=_applies_trilinear_hysteresis, build=_extend_trilinear_hysteresis),
