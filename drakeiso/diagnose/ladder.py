@@ -596,9 +596,7 @@ class Extension:
     layout, k2 or f2 of a lumped device): its objective is flat in the ratio while u_B sits
     near the amplitudes, so LM leaves it where it starts (measured on OpenSees data, 2
     releases of 6 s: from the start 0.80, fits ended at 0.73, 0.67 and 0.80 for the true
-    0.47, 0.46 and 0.59; started also at 0.52, at 0.480, 0.477 and 0.539).  On the Solarino
-    story (docs/solarino_story, lumped THM, truth (f2/f1)² = 0.60) the fit from 0.80 alone
-    stayed at the bilinear optimum (NRMSE 0.0298 → 0.0295, 2.0× the noise)."""
+    0.47, 0.46 and 0.59; started also at 0.52, at 0.480, 0.477 and 0.539)."""
     polish: int = 0
     """Starts that each get a few LM iterations before the best is continued (Fitter.fit):
     for a breakpoint (u_B) the best start by raw cost is the one where the new branch is
