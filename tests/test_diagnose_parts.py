@@ -126,6 +126,34 @@ def test_turned_channel_angle_from_a_quiet_channel():
         assert abs(math.remainder(math.degrees(phi) - deg, 360.0)) <= ORIENTATION_SCAN_DEG and r2 > 0.95
 
 
+def test_a_flipped_channel_read_on_both_sides_of_180_degrees():
+    """A sensor mounted backwards reads −a_d: in one test the scan's best angle can be +176°
+    and in the other −180°.  The orientation evidence takes their median on the circle,
+    178°, finds the channel turned in both tests, and scores it by r² (≈ 1, the channel
+    carrying all the excess); the plain median of the two, −2°, is 178° from both."""
+    from types import SimpleNamespace
+    from drakeiso.diagnose.evidence import ORIENTATION_SCAN_DEG, _orientation
+
+    rng = np.random.default_rng(7)
+    t = np.arange(0, 8, 0.005)
+    own = 0.3 * np.exp(-0.15 * t) * np.cos(2 * np.pi * 0.45 * t)
+    perp = 0.3 * np.exp(-0.15 * t) * np.sin(2 * np.pi * 0.45 * t + 0.3)
+    tests, meas = ["a", "b"], {}
+    for k, deg in zip(tests, (176.0, -179.5)):
+        m = math.cos(math.radians(deg)) * own + math.sin(math.radians(deg)) * perp
+        meas[k] = (m + 0.002 * rng.standard_normal(t.size))[:, None]
+    inp = SimpleNamespace(tests=tests, channels={k: ["c1"] for k in tests}, meas=meas,
+                          pred={k: own[:, None] for k in tests}, perp={k: {"c1": perp} for k in tests},
+                          guard={k: 0 for k in tests})
+    S = SimpleNamespace(inp=inp, ex={k: np.array([1.0]) for k in tests}, total_ex=2.0)
+    out = {}
+    _orientation(S, out)
+    ev = out["sensor_orientation"]
+    assert ev.numbers["channel"] == "c1" and ev.numbers["tests"] == tests
+    assert abs(math.remainder(ev.numbers["angle_deg"] - 178.0, 360.0)) <= ORIENTATION_SCAN_DEG
+    assert ev.score > 0.99
+
+
 @pytest.fixture(scope="module")
 def layout_trilinear(tmp_path_factory):
     """A frame3 layout documented with per-bearing errors, its calibrated baseline with

@@ -422,6 +422,14 @@ def _turned_fit(meas, own, perp, guard):
     return float(phi[i]), 1.0 - float(cost[i]) / max(float(e0), 1e-300)
 
 
+def _circular_median(angles, ref) -> float:
+    """The median of plan angles (rad) on the circle, taken about ``ref`` (rad): ref plus
+    the median of each angle's difference from ref, in (−π, π].  A flipped sensor read as
+    +176° in one test and −180° in another is at 178°, where the plain median is −2°."""
+    d = [math.remainder(a - ref, 2 * math.pi) for a in angles]
+    return math.remainder(ref + float(np.median(d)), 2 * math.pi)
+
+
 def _orientation(S, out):
     """sensor_orientation: per channel, the plan angle that best reads its own and its
     perpendicular prediction as the measured channel (:func:`_turned_fit`)."""
@@ -440,8 +448,10 @@ def _orientation(S, out):
         strong = [p for p in per if p[2] > 0.5 and abs(p[1]) > 0.3]
         if not strong:
             continue
-        phi = float(np.median([p[1] for p in strong]))
+        phi = _circular_median([p[1] for p in strong], max(strong, key=lambda p: p[2])[1])
         tests = [p[0] for p in strong if abs(math.remainder(p[1] - phi, 2 * math.pi)) < 0.5]
+        if not tests:
+            continue
         r2 = float(np.mean([p[2] for p in strong if p[0] in tests]))
         share = sum(p[3] for p in strong if p[0] in tests)
         s = r2 * min(1.0, 1.5 * share)
