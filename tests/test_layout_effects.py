@@ -256,6 +256,24 @@ def test_torsion_moves_the_layouts_centre_of_stiffness(tmp_path):
     assert np.max(np.abs(alpha(p1) - alpha(p0))) > 0.5 * abs(alpha0)
 
 
+def test_torsion_starts_keep_each_bases_own_eccentricity(tmp_path):
+    """The torsion candidate's starts from a base vector: the base as it is (its own
+    eccentricity, e.g. a carried round-1 fit's; e = 0 for the current model), then the scanned
+    eccentricities ±0.04 and ±0.08 of the plan extent, every other coordinate the base's."""
+    path = _write(tmp_path, "torsion", _rubber())
+    ctx = _context(path)
+    ext = EXTENSIONS["torsion"]
+    rung = ext.extend(baseline(ctx.file_spec, ctx), ctx)
+    i = [p.name for p in rung.params].index("e_y")
+    for e in (0.0, 0.3 * rung.params[i].upper):
+        b = rung.values.copy()
+        b[i] = e
+        starts = ext.starts(rung, [b], ctx)
+        assert [v[i] for v in starts] == pytest.approx([e] + [f * ctx.plan_extent_m for f in (-0.08, -0.04, 0.04, 0.08)])
+        for v in starts:
+            assert np.array_equal(np.delete(v, i), np.delete(b, i))
+
+
 def _solarino_layout_case(effect):
     """The Solarino bearing layout (12 HDRBs, 13 sliders; rigid, BHM rubber as documented) with
     one hidden effect, two 4 s releases with 2 % noise (drakeiso.validation.synth.write_case)."""

@@ -650,8 +650,15 @@ class Extension:
 
     def starts(self, rung: Rung, bases, ctx: Context) -> list:
         """Starting vectors: each base vector × the scan factors of the scanned parameter
-        (torsion: absolute eccentricities, fractions of the plan extent), × those of
-        ``scan_with``; each also adjusted (``adjust``)."""
+        (torsion: absolute eccentricities, fractions of the plan extent, and the base's own
+        eccentricity), × those of ``scan_with``; each also adjusted (``adjust``).
+
+        The base's own eccentricity keeps what a carried or staged base brings (and e = 0, the
+        current model itself, for the others).  Measured on drakeiso data of the Solarino
+        layout (torsion + Coulomb hidden, e_y −0.48 m, 2 releases of 6 s): with the scanned
+        eccentricities only, the round-2 torsion fit (after Coulomb) ended at NRMSE 0.223 and
+        the final model at 12.1× the noise; with each base's own eccentricity a start as well,
+        at 0.073 and 1.28×."""
         if not self.scan:
             return list(bases)
         pat, factors = self.scan
@@ -666,7 +673,8 @@ class Extension:
         with_ = [(second[0], g) for g in self.scan_with[1]] if second else [(None, 1.0)]
         out = []
         for b in bases:
-            values = [f * ctx.plan_extent_m if pat.startswith("e_") else f * b[i] for f in factors]
+            values = ([b[i]] + [f * ctx.plan_extent_m for f in factors]) if pat.startswith("e_") \
+                else [f * b[i] for f in factors]
             values += list(self.scan_at(rung, b)) if self.scan_at is not None else []
             for x in values:
                 v = np.array(b, float)
