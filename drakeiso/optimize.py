@@ -96,11 +96,17 @@ def penalised(values, penalty: float) -> list:
     return [f if math.isfinite(f) else worst for f in F]
 
 
+CMA_SEED_FOR_0 = 2**31 - 1
+"""The seed cma is given for a run whose seed s₀ + stride·r is 0: cma reads 0 (like None) as
+"seed from the clock", so a run with seed 0 would not repeat."""
+
+
 def _strategy(x0, opts: CMAOptions, st: SearchState):
     import cma
 
     pop = opts.popsize * 2 ** st.restart
-    o = {"seed": opts.seed + opts.seed_stride * st.restart, "popsize": pop,
+    seed = opts.seed + opts.seed_stride * st.restart
+    o = {"seed": seed if seed != 0 else CMA_SEED_FOR_0, "popsize": pop,
          "bounds": [list(b) if np.ndim(b) else b for b in opts.bounds], "verbose": -9}
     if opts.tolfun is not None:
         o["tolfun"] = opts.tolfun

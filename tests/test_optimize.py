@@ -43,6 +43,17 @@ def test_one_dimensional_search_survives_invalid_candidates(tmp_path, bad, seed)
     assert abs(st.best_x[0] - 0.8) < 0.02
 
 
+def test_seed_zero_repeats(tmp_path):
+    """cma reads seed 0 as "from the clock"; the driver passes CMA_SEED_FOR_0 instead, so two
+    runs with seed 0 give the same history."""
+    runs = []
+    for k in range(2):
+        opts = IdentifyOptions(seed=0, popsize=4, max_evaluations=40, restarts=1)
+        st = cma_search(_bowl(math.nan), np.array([0.7, 0.3]), None, opts, tmp_path / str(k), resume=False)
+        runs.append([f for _, f in st.history])
+    assert runs[0] == runs[1]
+
+
 def test_nan_objectives_never_become_the_best_point(tmp_path):
     """2-D, started next to a NaN region: np.argmin picked a NaN in every generation
     that had one, so the best point stopped improving."""
